@@ -22,10 +22,10 @@ from pathlib import Path
 
 import spdl
 from spdl.backends.cpsat import Options, compile_model, solve
-from spdl.dispatch import dispatch
-from spdl.importers import import_file
-from spdl.scenario import get_scenario, sample_project
-from spdl.verify import verify
+from spdl.lang.importers import import_file
+from spdl.scheduling.dispatch import dispatch
+from spdl.scheduling.verify import verify
+from spdl.semantics.scenario import get_scenario, sample_project
 
 ROOT = Path(__file__).resolve().parents[1]
 

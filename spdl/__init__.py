@@ -2,9 +2,9 @@
 
 from spdl.api import Compilation, check, compile_source, load, loads, validate
 from spdl.diagnostics import Diagnostic, Severity, Span, SpdlError
-from spdl.format import format_source
 from spdl.ir import Model
-from spdl.unparse import dumps
+from spdl.lang.format import format_source
+from spdl.lang.unparse import dumps
 
 __version__ = "0.1.0"
 

@@ -6,11 +6,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from spdl import ir
-from spdl.checks import check_model
 from spdl.diagnostics import Diagnostic, SpdlError
-from spdl.expand import Expanded, expand
-from spdl.lower import lower
-from spdl.parser import gc_paused
+from spdl.lang.checks import check_model
+from spdl.lang.expand import Expanded, expand
+from spdl.lang.lower import lower
+from spdl.lang.parser import gc_paused
 
 
 @dataclass

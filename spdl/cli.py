@@ -32,7 +32,7 @@ from typing import TextIO
 
 from spdl import __version__
 from spdl.diagnostics import Diagnostic, Span, SpdlError
-from spdl.render import FORMATS
+from spdl.lang.render import FORMATS
 
 STDIN = "-"
 STDIN_NAME = "<stdin>"
@@ -153,7 +153,7 @@ def _print_diagnostics(args, diagnostics: list[Diagnostic], sources: dict[str, s
     """Diagnostics for people, on stderr (a clean run prints nothing)."""
     if not diagnostics:
         return
-    from spdl.render import print_text
+    from spdl.lang.render import print_text
 
     print_text(diagnostics, sources, _stderr(), color=_color(args))
 
@@ -172,7 +172,7 @@ def _has_errors(diagnostics: list[Diagnostic]) -> bool:
 
 # --------------------------------------------------------------- commands
 def cmd_check(args) -> int:
-    from spdl import render
+    from spdl.lang import render
 
     diagnostics: list[Diagnostic] = []
     sources: dict[str, str] = {}
@@ -225,7 +225,7 @@ def _report(args, diagnostics: list[Diagnostic], sources: dict[str, str]) -> Non
     """Diagnostics of a command: with ``--format json`` and errors among them, a JSON list on
     stdout (as ``check --format json``); otherwise text on stderr (warnings never spoil stdout)."""
     if getattr(args, "format", "text") == "json" and _has_errors(diagnostics):
-        from spdl.render import render_json
+        from spdl.lang.render import render_json
 
         sys.stdout.write(render_json(diagnostics))
         sys.stdout.flush()
@@ -343,7 +343,7 @@ def _num(value: float | None, digits: int = 6) -> str:
 def _console(args, stream: TextIO | None = None):
     from rich.console import Console
 
-    from spdl.render import console_for
+    from spdl.lang.render import console_for
 
     stream = stream or sys.stdout
     console = console_for(stream, _color(args))
@@ -394,7 +394,7 @@ def cmd_schema(args) -> int:
 
 
 def cmd_graph(args) -> int:
-    from spdl.graph import to_dot
+    from spdl.lang.graph import to_dot
 
     model = _compiled_model(args)
     if model is None:
@@ -405,11 +405,11 @@ def cmd_graph(args) -> int:
 
 def cmd_fmt(args) -> int:
     try:
-        from spdl.format import format_source
+        from spdl.lang.format import format_source
     except ModuleNotFoundError as error:
-        if error.name not in ("spdl.format",):
+        if error.name not in ("spdl.lang.format",):
             raise
-        _error("`spdl fmt` is not available: this installation has no formatter (spdl.format)")
+        _error("`spdl fmt` is not available: this installation has no formatter (spdl.lang.format)")
         return EXIT_USAGE
 
     files = _stdin_once(args.files)
@@ -622,7 +622,7 @@ def _with_state(args, model, sources: dict[str, str]):
     """The model after ``--state SNAPSHOT.json`` (if given), or ``None`` after printing why not."""
     if not getattr(args, "state", None):
         return model, None
-    from spdl.snapshot import Snapshot, apply_snapshot
+    from spdl.semantics.snapshot import Snapshot, apply_snapshot
 
     snapshot, diagnostics, found = _read_json_model(args.state, Snapshot, "E701", "snapshot")
     if snapshot is None:
@@ -653,7 +653,7 @@ def cmd_solve(args) -> int:
     if snapshot is not None and not schedule.time:
         schedule = schedule.model_copy(update={"time": snapshot.time})
 
-    from spdl.verify import verify
+    from spdl.scheduling.verify import verify
 
     violations = verify(model, schedule)
     if violations and args.method != "cpsat" and all(v.rule == "deadline" for v in violations):
@@ -682,7 +682,7 @@ def cmd_solve(args) -> int:
 
 
 def _run_method(args, model):
-    from spdl.timing import Timing
+    from spdl.semantics.timing import Timing
 
     if args.method == "cpsat":
         from spdl.backends import cpsat
@@ -700,7 +700,7 @@ def _run_method(args, model):
                                 duration=args.duration, objective=args.objective, on_solution=progress)
         return cpsat.solve(model, options)
 
-    from spdl.dispatch import DispatchError, dispatch
+    from spdl.scheduling.dispatch import DispatchError, dispatch
 
     try:
         return dispatch(model, args.method, timing=Timing(model, args.duration), seed=args.seed)
@@ -710,7 +710,7 @@ def _run_method(args, model):
 
 
 def _print_schedule(args, model, schedule) -> None:
-    from spdl.timing import Timing
+    from spdl.semantics.timing import Timing
 
     unit = model.units.time
     rows = []
@@ -754,7 +754,7 @@ def _check_gantt(path: str) -> None:
 
 
 def _write_gantt(model, schedule, path: str) -> None:
-    from spdl.gantt import plot_gantt
+    from spdl.scheduling.gantt import plot_gantt
 
     try:
         plot_gantt(model, schedule, path)
@@ -767,8 +767,8 @@ def _write_gantt(model, schedule, path: str) -> None:
 
 
 def cmd_verify(args) -> int:
-    from spdl.schedule import Schedule
-    from spdl.verify import verify
+    from spdl.scheduling.schedule import Schedule
+    from spdl.scheduling.verify import verify
 
     loaded = _load_with_state(args)
     if loaded is None:
@@ -816,7 +816,7 @@ def cmd_simulate(args) -> int:
 def cmd_import(args) -> int:
     from pathlib import Path
 
-    from spdl.importers import import_fjsp, import_jsp
+    from spdl.lang.importers import import_fjsp, import_jsp
 
     source = read_source(args.file)
     if source.text is None:

@@ -396,7 +396,7 @@ def test_plugin_load_errors_are_warnings(capsys, monkeypatch):
 
 # ---------------------------------------------------------------------- fmt
 def fake_formatter(monkeypatch):
-    """A stand-in for spdl.format: collapses runs of spaces; `!!` is a syntax error."""
+    """A stand-in for spdl.lang.format: collapses runs of spaces; `!!` is a syntax error."""
 
     def format_source(text: str, filename: str = "<input>") -> str:
         if "!!" in text:
@@ -404,13 +404,13 @@ def fake_formatter(monkeypatch):
             raise SpdlError([Diagnostic("E001", "unexpected `!`", Span(filename, line, 1, line, 3))])
         return "\n".join(" ".join(line.split()) for line in text.strip().splitlines()) + "\n"
 
-    module = types.ModuleType("spdl.format")
+    module = types.ModuleType("spdl.lang.format")
     module.format_source = format_source
-    monkeypatch.setitem(sys.modules, "spdl.format", module)
+    monkeypatch.setitem(sys.modules, "spdl.lang.format", module)
 
 
 def test_fmt_without_a_formatter(capsys, monkeypatch, tmp_path):
-    monkeypatch.setitem(sys.modules, "spdl.format", None)  # import spdl.format fails
+    monkeypatch.setitem(sys.modules, "spdl.lang.format", None)  # import spdl.lang.format fails
     code, _, err = run(capsys, "fmt", write(tmp_path, "a.spd", "x"))
     assert code == 2 and "`spdl fmt` is not available" in err
 
@@ -462,9 +462,9 @@ def test_fmt_syntax_error_and_missing_file(capsys, monkeypatch, tmp_path):
 
 def _real_formatter():
     try:
-        from spdl.format import format_source
+        from spdl.lang.format import format_source
     except ImportError:
-        pytest.skip("spdl.format is not there yet")
+        pytest.skip("spdl.lang.format is not there yet")
     return format_source
 
 

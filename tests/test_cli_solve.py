@@ -14,7 +14,7 @@ import pytest
 
 import spdl
 from spdl import cli
-from spdl.schedule import Schedule
+from spdl.scheduling.schedule import Schedule
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "block_and_post.spd"
@@ -198,7 +198,7 @@ def test_solve_bad_snapshots(capsys, tmp_path):
 
 
 def test_solve_schedule_failing_verification_is_an_internal_error(capsys, monkeypatch):
-    from spdl import dispatch
+    from spdl.scheduling import dispatch
 
     real = dispatch.dispatch
 

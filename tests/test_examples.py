@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 import spdl
-from spdl.checks import plan_staffable
+from spdl.structure import plan_staffable
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = ROOT / "examples"
@@ -130,7 +130,7 @@ def test_truss_abilities_are_stochastic(truss):
 def test_truss_affix_jobs_follow_their_moves(truss):
     import networkx as nx
 
-    from spdl.checks import precedence_graph
+    from spdl.structure import precedence_graph
 
     m = truss.model
     graph = precedence_graph(m)
@@ -243,8 +243,8 @@ def test_diagnostics_doc_covers_every_code():
 
 
 def test_language_doc_mentions_every_function_and_keyword():
-    from spdl.evaluate import CONSTANTS, FUNCTIONS
-    from spdl.parser import RESERVED
+    from spdl.lang.evaluate import CONSTANTS, FUNCTIONS
+    from spdl.lang.parser import RESERVED
 
     text = LANGUAGE_DOC.read_text(encoding="utf-8")
     for name in list(FUNCTIONS) + list(CONSTANTS):
@@ -255,7 +255,7 @@ def test_language_doc_mentions_every_function_and_keyword():
 
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.spd")) + sorted(EXAMPLES.glob("include/*.spd")), ids=lambda p: p.name)
 def test_examples_are_canonically_formatted(path):
-    from spdl.format import format_source
+    from spdl.lang.format import format_source
 
     text = path.read_text(encoding="utf-8")
     assert format_source(text, str(path)) == text, f"run `spdl fmt {path}`"

@@ -135,7 +135,7 @@ def baselines(time_limit: float, configs=("no-distances", "distances")) -> None:
     """Random, greedy, ECT (3 visible) and CP-SAT offline on the test projects, per configuration."""
     from spdl.backends import cpsat
     from spdl.diagnostics import SpdlError
-    from spdl.dispatch import dispatch
+    from spdl.scheduling.dispatch import dispatch
 
     for config in configs:
         env = make_env(config)

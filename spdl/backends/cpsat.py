@@ -30,13 +30,13 @@ from dataclasses import dataclass, field
 from ortools.sat.python import cp_model
 
 from spdl import ir
-from spdl.checks import eligible_robots, plan_staffable
 from spdl.diagnostics import Diagnostic, SpdlError
-from spdl.dispatch import DispatchError, dispatch
-from spdl.improve import improve
-from spdl.schedule import Schedule, ScheduledJob, operation_keys
-from spdl.timing import Timing
-from spdl.verify import verify
+from spdl.scheduling.dispatch import DispatchError, dispatch
+from spdl.scheduling.improve import improve
+from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
+from spdl.scheduling.verify import verify
+from spdl.semantics.timing import Timing
+from spdl.structure import eligible_robots, plan_staffable
 
 ENERGY_SCALE = 1000
 WEIGHT_SCALE = 1000

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from spdl import ir
-from spdl.backends import BackendError, OptionError
+from spdl.backends.base import BackendError, OptionError
 
 #: ``mean``, or a quantile in whole percent ``p1`` .. ``p99``
 DURATION = re.compile(r"mean|p([1-9]|[1-9][0-9])")

@@ -42,7 +42,7 @@ class GymBackend:
     }
 
     def compile(self, model: ir.Model, options: dict[str, Any] | None = None):
-        from spdl.backends import BackendError, OptionError
+        from spdl.backends.base import BackendError, OptionError
 
         kwargs = self._options(dict(options or {}), OptionError)
         try:
@@ -137,7 +137,7 @@ class GymBackend:
         return "\n".join(lines) + "\n"
 
     def check_output(self, path: str | os.PathLike[str]) -> None:
-        from spdl.backends import OptionError
+        from spdl.backends.base import OptionError
 
         if Path(path).suffix.lower() not in self.suffixes:
             raise OptionError(f"the gym target writes a `.json` or `.txt` description, not `{Path(path).suffix or Path(path).name}`")

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from spdl import ir
-from spdl.backends import OptionError, TextBackend
+from spdl.backends.base import OptionError, TextBackend
 
 
 class JsonBackend(TextBackend):

@@ -1,6 +1,6 @@
 """The discrete-event simulator behind :class:`spdl.gym.AssemblyEnv` (no Gymnasium in here).
 
-It executes the shared semantics of spdl (:mod:`spdl.timing`) one decision at a
+It executes the shared semantics of spdl (:mod:`spdl.semantics.timing`) one decision at a
 time, with the information an online scheduler has:
 
 * time is an integer number of ticks; decisions take no time, :meth:`Simulator.advance_to`
@@ -30,10 +30,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spdl import ir
-from spdl.checks import eligible_robots, precedence_graph
 from spdl.diagnostics import Diagnostic, SpdlError
-from spdl.schedule import Schedule, ScheduledJob, operation_keys
-from spdl.timing import Timing
+from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
+from spdl.semantics.timing import Timing
+from spdl.structure import eligible_robots, precedence_graph
 
 #: assignments enumerated per job for the worst case ``t_jw`` of the expanded reward
 MAX_ENUMERATED = 2000

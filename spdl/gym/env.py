@@ -21,7 +21,7 @@ from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.gym import rewards as _rewards
 from spdl.gym.core import JobSpec, Simulator, job_type
 from spdl.gym.spaces import ObservationBuilder, time_scale
-from spdl.scenario import get_scenario, sample_locations, sample_project
+from spdl.semantics.scenario import get_scenario, sample_locations, sample_project
 
 JOBS = ("auto", "model", "scenario")
 QUERIES = ("step", "event")
@@ -60,7 +60,7 @@ class AssemblyEnv(gym.Env):
       callable ``f(env, info)``;
     * ``visible``: the visible window (default: the scenario's, or every job of the model);
     * ``durations``: ``"sample"`` (stochastic, default) or a statistic ``"mean"`` / ``"pNN"``
-      (deterministic, equal to :class:`spdl.timing.Timing`'s);
+      (deterministic, equal to :class:`spdl.semantics.timing.Timing`'s);
     * ``travel``: override whether robots travel (default: the scenario's ``travel``, else yes).
     """
 
@@ -183,7 +183,7 @@ class AssemblyEnv(gym.Env):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode. ``options``: ``project_seed`` (scenario mode: which project to sample) or
-        ``project`` (a model whose jobs to run, e.g. a project sampled with :func:`spdl.scenario.sample_project`)."""
+        ``project`` (a model whose jobs to run, e.g. a project sampled with :func:`spdl.semantics.scenario.sample_project`)."""
         super().reset(seed=seed)
         options = options or {}
         sim = self.sim
@@ -284,7 +284,7 @@ class AssemblyEnv(gym.Env):
         return self._project
 
     def schedule(self, method: str | None = None):
-        """The episode's trajectory as a :class:`spdl.schedule.Schedule` (times in the model's unit)."""
+        """The episode's trajectory as a :class:`spdl.scheduling.schedule.Schedule` (times in the model's unit)."""
         return self.sim.schedule(method)
 
     @property

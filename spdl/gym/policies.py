@@ -3,7 +3,7 @@
 A policy is called with the environment (``policy(env) -> action``) and sees what
 an online scheduler sees: the visible queue, which robots are idle, and for busy
 robots their *projected* end (the duration statistic, not the sampled
-duration). ``greedy`` and ``ect`` are the rules of :mod:`spdl.dispatch` applied to
+duration). ``greedy`` and ``ect`` are the rules of :mod:`spdl.scheduling.dispatch` applied to
 the visible queue at the current time:
 
 * ``greedy`` takes the valid assignment with the shortest processing time
@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from spdl.schedule import Schedule, operation_keys
+from spdl.scheduling.schedule import Schedule, operation_keys
 
 
 class Policy:
@@ -113,7 +113,7 @@ class GreedyPolicy(_Planner):
 
     By default (``wait=False``) it takes, among the valid assignments (idle robots), the
     one with the shortest processing time (ties: earliest start, then arrival order);
-    like :mod:`spdl.dispatch`'s greedy it ignores where robots are. With ``wait=True``
+    like :mod:`spdl.scheduling.dispatch`'s greedy it ignores where robots are. With ``wait=True``
     it plans the visible jobs in arrival order with their fastest robots, busy or not,
     as the list scheduler does, and waits for the robots it planned for; in the
     environment, where a job waiting for a busy robot keeps its place in the visible

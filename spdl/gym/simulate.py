@@ -19,7 +19,7 @@ import numpy as np
 from spdl import ir
 from spdl.gym.env import AssemblyEnv
 from spdl.gym.policies import Policy, ReplayPolicy, make_policy
-from spdl.schedule import Schedule
+from spdl.scheduling.schedule import Schedule
 
 POLICIES = ("random", "greedy", "ect", "cpsat", "mdp")
 

@@ -18,7 +18,9 @@ from dataclasses import dataclass, field
 
 from lsprotocol import types
 
-from spdl.evaluate import CONSTANTS, CONSTRUCTORS, FUNCTIONS
+from spdl.lang.evaluate import CONSTANTS, CONSTRUCTORS, FUNCTIONS
+from spdl.lang.parser import RESERVED, STATEMENT_KEYWORDS
+from spdl.lang.units import BASE_DIMENSIONS, KNOWN_UNITS
 from spdl.lsp.hover import FUNCTION_DOCS
 from spdl.lsp.index import (
     DECL_KINDS,
@@ -35,8 +37,6 @@ from spdl.lsp.index import (
     VALUE,
 )
 from spdl.lsp.project import Analysis
-from spdl.parser import RESERVED, STATEMENT_KEYWORDS
-from spdl.units import BASE_DIMENSIONS, KNOWN_UNITS
 
 _TOKEN = re.compile(
     r"""

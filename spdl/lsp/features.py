@@ -9,13 +9,13 @@ from collections.abc import Callable
 
 from lsprotocol import types
 
-from spdl import ast
 from spdl.diagnostics import Diagnostic, Severity, SpdlError
-from spdl.format import format_source
+from spdl.lang import ast
+from spdl.lang.format import format_source
+from spdl.lang.parser import RESERVED, keywords
 from spdl.lsp.index import DECL_KINDS, Definition, IncludeUse, Occurrence
 from spdl.lsp.positions import LineTable
 from spdl.lsp.project import Analysis
-from spdl.parser import RESERVED, keywords
 
 SOURCE = "spdl"
 NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")

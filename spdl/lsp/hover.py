@@ -12,9 +12,10 @@ import re
 
 from lsprotocol import types
 
-from spdl import ast, ir
+from spdl import ir
 from spdl.distributions import Constant, Discrete, Normal, Triangular, Uniform
-from spdl.evaluate import CONSTANTS, CONSTRUCTORS, Env, EvalError, Evaluator, ListV, NameRef, Q, Str, TupleV
+from spdl.lang import ast
+from spdl.lang.evaluate import CONSTANTS, CONSTRUCTORS, Env, EvalError, Evaluator, ListV, NameRef, Q, Str, TupleV
 from spdl.lsp.index import (
     DECL_KINDS,
     MODEL_SETTINGS,

@@ -19,10 +19,10 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass, field
 
-from spdl import ast
 from spdl.diagnostics import Span
-from spdl.evaluate import CONSTANTS
-from spdl.lower import KINDS
+from spdl.lang import ast
+from spdl.lang.evaluate import CONSTANTS
+from spdl.lang.lower import KINDS
 from spdl.lsp.positions import LineTable
 
 DECL_KINDS = tuple(k for k in KINDS if k != "operation")
@@ -208,7 +208,7 @@ Target = Definition | Occurrence | PropertyKey | FunctionUse | IncludeUse
 
 
 def include_key(target: str, including: str) -> str:
-    """Where ``include "target";`` in ``including`` points (as spdl.expand resolves it)."""
+    """Where ``include "target";`` in ``including`` points (as spdl.lang.expand resolves it)."""
     if os.path.isabs(target):
         return os.path.normpath(target)
     base = os.path.dirname(including) if not including.startswith("<") else ""

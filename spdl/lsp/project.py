@@ -22,10 +22,11 @@ from pathlib import Path
 
 from pygls import uris
 
-from spdl import ast, ir
+from spdl import ir
 from spdl.api import Compilation, compile_source
 from spdl.diagnostics import Diagnostic, Span
-from spdl.expand import Expanded
+from spdl.lang import ast
+from spdl.lang.expand import Expanded
 from spdl.lsp.index import Index
 from spdl.lsp.positions import UTF16, LineTable
 

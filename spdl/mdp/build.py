@@ -28,11 +28,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spdl import ir
-from spdl.checks import eligible_robots, plan_staffable, precedence_graph
 from spdl.mdp import discretise as disc
 from spdl.mdp.kernels import DONE as JOB_DONE
 from spdl.mdp.kernels import FIN, Component, Kernel
-from spdl.timing import Timing
+from spdl.semantics.timing import Timing
+from spdl.structure import eligible_robots, plan_staffable, precedence_graph
 
 WAIT = 0
 DONE = 1
@@ -605,7 +605,7 @@ class Problem:
 
 
 def _keys(ops) -> list[str]:
-    from spdl.schedule import operation_keys
+    from spdl.scheduling.schedule import operation_keys
 
     return operation_keys(list(ops))
 

@@ -4,7 +4,7 @@ A pmf is a 1-d numpy array ``p`` with ``p[k]`` the probability of lasting
 exactly ``k`` ticks (``docs/backends/mdp.md``, "Durations"):
 
 * a constant (or a degenerate normal / uniform / triangular, or a discrete
-  table) is rounded to ticks exactly as :class:`spdl.timing.Timing` rounds:
+  table) is rounded to ticks exactly as :class:`spdl.semantics.timing.Timing` rounds:
   ``round(value / tick)``, at least one tick when positive — so on
   deterministic models the MDP and CP-SAT see the same integers;
 * a continuous distribution gets the mass of each interval
@@ -35,7 +35,7 @@ TAIL = 1e-9
 
 
 def timing_ticks(value: float, tick: float) -> int:
-    """``value`` in ticks as :class:`spdl.timing.Timing` rounds a duration."""
+    """``value`` in ticks as :class:`spdl.semantics.timing.Timing` rounds a duration."""
     ticks = round(value / tick)
     if value > 0:
         ticks = max(1, ticks)

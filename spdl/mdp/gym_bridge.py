@@ -56,7 +56,7 @@ from spdl.gym.policies import Policy
 from spdl.mdp.build import ADVANCE, COMMIT, DONE_STATE, Mdp, MdpError, MdpOptions, build
 from spdl.mdp.policy import MdpPolicy, UnknownState, encode
 from spdl.mdp.solve import Solution, solve
-from spdl.schedule import operation_keys
+from spdl.scheduling.schedule import operation_keys
 
 #: attempts the env samples at most (spdl.gym.core.MAX_ATTEMPTS)
 MAX_ATTEMPTS = 1000

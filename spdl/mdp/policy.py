@@ -6,7 +6,7 @@ A state can be named three ways:
 * a *description*: the JSON-able dict :meth:`spdl.mdp.build.Mdp.describe` returns
   (``{"clock", "jobs": {name: {...}}, "robots": {name: {...}}}``) — what an
   executive (or a simulator, or the Gym env) knows about the assembly now;
-* a :class:`spdl.snapshot.Snapshot` with jobs done and robots placed (and no job
+* a :class:`spdl.semantics.snapshot.Snapshot` with jobs done and robots placed (and no job
   in progress): looked up when the MDP holds that state; otherwise
   :meth:`MdpPolicy.replan` builds the MDP of ``apply_snapshot(model, snapshot)``.
 
@@ -141,7 +141,7 @@ class MdpPolicy:
         """The optimal policy of the remaining problem after ``snapshot`` (a new MDP)."""
         from spdl.mdp.build import build
         from spdl.mdp.solve import solve
-        from spdl.snapshot import apply_snapshot
+        from spdl.semantics.snapshot import apply_snapshot
 
         model = apply_snapshot(self.problem.model, snapshot)
         mdp = build(model, self.problem.options)
@@ -215,7 +215,7 @@ def _plan_index(p: Problem, j: int, plan) -> int:
 
 
 def _keys_of(p: Problem, j: int, plan: int) -> list[str]:
-    from spdl.schedule import operation_keys
+    from spdl.scheduling.schedule import operation_keys
 
     return operation_keys(list(p.plan_ops[j][plan]))
 

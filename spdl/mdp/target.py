@@ -31,7 +31,7 @@ class MdpBackend:
     }
 
     def _settings(self, options: dict[str, Any]):
-        from spdl.backends import OptionError
+        from spdl.backends.base import OptionError
         from spdl.mdp.build import MdpOptions
 
         unknown = sorted(set(options) - set(self.options))
@@ -63,7 +63,7 @@ class MdpBackend:
 
     def compile(self, model: ir.Model, options: dict[str, Any] | None = None):
         """The built :class:`spdl.mdp.build.Mdp`."""
-        from spdl.backends import BackendError
+        from spdl.backends.base import BackendError
         from spdl.mdp.build import MdpError, build
 
         opts, force = self._settings(dict(options or {}))
@@ -73,7 +73,7 @@ class MdpBackend:
             raise BackendError(str(error)) from None
 
     def check_output(self, path: str | os.PathLike[str]) -> None:
-        from spdl.backends import OptionError
+        from spdl.backends.base import OptionError
 
         if Path(path).suffix.lower() not in self.suffixes:
             raise OptionError(f"the mdp target writes .drn (Storm), .tra (PRISM explicit files) or .npz (numpy), "

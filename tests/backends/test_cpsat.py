@@ -9,13 +9,13 @@ from hypothesis import strategies as st
 import spdl
 from spdl import ir
 from spdl.backends.cpsat import Options, compile_model, solve
-from spdl.verify import verify
+from spdl.scheduling.verify import verify
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST = Options(time_limit=5, workers=2, improve_seconds=0.2)
 
 
-def solved(text: str, **options) -> tuple[ir.Model, spdl.schedule.Schedule]:
+def solved(text: str, **options) -> tuple[ir.Model, spdl.scheduling.schedule.Schedule]:
     model = spdl.loads(text)
     schedule = solve(model, Options(**{**FAST.__dict__, **options}))
     assert verify(model, schedule) == []
@@ -135,7 +135,7 @@ def test_compile_summary_and_export(tmp_path):
 
 
 def test_ft06_is_proven_optimal():
-    from spdl.importers import import_file
+    from spdl.lang.importers import import_file
 
     model = spdl.loads(import_file(ROOT / "bench" / "data" / "ft06.txt"))
     schedule = solve(model, Options(time_limit=30, workers=2))
@@ -198,7 +198,7 @@ def test_every_variable_is_hinted():
 
 
 def test_out_of_time_returns_the_valid_warm_start():
-    from spdl.scenario import sample_project
+    from spdl.semantics.scenario import sample_project
 
     project = sample_project(spdl.load(ROOT / "examples" / "paper_rl.spd"), seed=0)
     schedule = solve(project, Options(time_limit=0.01, workers=1, improve_seconds=0))

@@ -10,9 +10,9 @@ from gymnasium.utils.env_checker import check_env
 import spdl
 import spdl.gym
 from spdl.gym import AssemblyEnv, GreedyPolicy, RandomPolicy
-from spdl.scenario import sample_project
-from spdl.timing import Timing
-from spdl.verify import verify
+from spdl.scheduling.verify import verify
+from spdl.semantics.scenario import sample_project
+from spdl.semantics.timing import Timing
 
 from .conftest import EXAMPLES, examples_with_jobs, run
 

@@ -6,8 +6,8 @@ import pytest
 import spdl
 from spdl.gym import AssemblyEnv, ECTPolicy, GreedyPolicy, RandomPolicy, ReplayPolicy
 from spdl.gym.simulate import replay, run_episode, simulate
-from spdl.scenario import sample_project
-from spdl.verify import verify
+from spdl.scheduling.verify import verify
+from spdl.semantics.scenario import sample_project
 
 from .conftest import EXAMPLES
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from spdl.parser import RESERVED, _lark, keywords
+from spdl.lang.parser import RESERVED, _lark, keywords
 
 VSCODE = Path(__file__).resolve().parents[2] / "editors" / "vscode"
 KEYWORD_SCOPES = ("keyword.", "storage.", "constant.language.")

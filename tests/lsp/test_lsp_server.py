@@ -15,7 +15,7 @@ from lsprotocol import types  # noqa: E402
 from pygls.exceptions import JsonRpcException  # noqa: E402
 
 import spdl  # noqa: E402
-from spdl.format import format_source  # noqa: E402
+from spdl.lang.format import format_source  # noqa: E402
 
 # the `é` is one UTF-16 unit and one code point, the emoji two units and one code point
 UNKNOWN_OP = "operation grasp;\nrobot r { can grasp = 1 s; }\njob j { /* é😀 */ plan { grab } }\n"

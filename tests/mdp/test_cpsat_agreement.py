@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 import spdl
 from spdl.backends.cpsat import Options, solve
-from spdl.verify import verify
+from spdl.scheduling.verify import verify
 
 from .conftest import ROOT, mdp_of
 
@@ -113,7 +113,7 @@ def test_ready_commitment_loses_what_early_commitment_wins():
 
 
 def test_snapshot_replanning_agrees(block_and_post):
-    from spdl.snapshot import InProgress, Snapshot, apply_snapshot
+    from spdl.semantics.snapshot import InProgress, Snapshot, apply_snapshot
 
     model = spdl.loads(deterministic_block_and_post())
     snap = Snapshot(time=14, done=["move_block"], robots={"gripper": {"at": "build"}},

@@ -34,7 +34,7 @@ def test_a_too_large_model_is_refused_fast_with_its_contributors():
 
 @pytest.mark.parametrize("options", [{}, {"commit": "ready"}, {"restarts": "loop"}, {"advance": "tick"}])
 def test_the_bound_is_an_upper_bound(block_and_post, options):
-    from spdl.snapshot import InProgress, Snapshot, apply_snapshot
+    from spdl.semantics.snapshot import InProgress, Snapshot, apply_snapshot
 
     busy = apply_snapshot(block_and_post, Snapshot(time=3, in_progress=[InProgress(job="move_block",
                                                                                      robots=["gripper"], until=9)]))

@@ -33,7 +33,7 @@ from spdl.mdp.gym_bridge import (  # noqa: E402
     mdp_policy_for,
 )
 from spdl.mdp.policy import encode  # noqa: E402
-from spdl.snapshot import InProgress, Snapshot, apply_snapshot  # noqa: E402
+from spdl.semantics.snapshot import InProgress, Snapshot, apply_snapshot  # noqa: E402
 from tests.mdp.conftest import ROOT, STOCHASTIC, mdp_of  # noqa: E402
 
 Z99 = 2.58

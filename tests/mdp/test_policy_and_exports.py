@@ -11,7 +11,7 @@ import spdl
 from spdl.cli import main
 from spdl.mdp.export import write
 from spdl.mdp.policy import UnknownState
-from spdl.snapshot import InProgress, Snapshot
+from spdl.semantics.snapshot import InProgress, Snapshot
 
 from .conftest import ROOT, STOCHASTIC, mdp_of
 

@@ -1,0 +1,152 @@
+"""Semantic checks on the IR: the precedence graph, continuity, staffing.
+
+These run on any :class:`~spdl.ir.Model`, also one built in Python; positions
+come from the model's source map when it was loaded from text.
+"""
+
+from __future__ import annotations
+
+import networkx as nx
+
+from spdl import ir
+from spdl.diagnostics import Diagnostic, Severity
+from spdl.structure import _matching_size, eligible_robots, plan_staffable, precedence_graph
+
+
+class Checker:
+    def __init__(self, model: ir.Model):
+        self.m = model
+        self.out: list[Diagnostic] = []
+
+    def span(self, *key):
+        return self.m.span_of(*key)
+
+    def run(self) -> list[Diagnostic]:
+        self.graph = precedence_graph(self.m)
+        self._cycles()
+        if not self.m.complete:
+            # declarations, plans or arcs with errors were dropped: what follows would
+            # report their absence ("no robot can grasp") as new problems
+            return self.out
+        self._staffing()
+        self._continuity()
+        self._affix_order()
+        return self.out
+
+    def _cycles(self) -> None:
+        for component in nx.strongly_connected_components(self.graph):
+            if len(component) == 1:
+                (node,) = component
+                if not self.graph.has_edge(node, node):
+                    continue
+            sub = self.graph.subgraph(component)
+            start = min(component, key=lambda n: (self.span("job", n).line if self.span("job", n) else 0, n))
+            cycle = nx.find_cycle(sub, source=start)
+            path = [u for u, _ in cycle] + [cycle[0][0]]
+            arcs = [(u, v) for u, v in cycle]
+            spans = [self.span("precedence", u, v) for u, v in arcs]
+            first = next((s for s in spans if s is not None), None)
+            notes = [f"`{u} -> {v}` at {s}" for (u, v), s in zip(arcs, spans, strict=True) if s is not None]
+            self.out.append(
+                Diagnostic("E401", "precedence cycle: " + " -> ".join(path), first, notes=notes,
+                           help="remove one of these arcs; precedence must form a DAG")
+            )
+
+    def _staffing(self) -> None:
+        cache: dict = {}
+        for job in list(self.m.jobs) + list(self.m.templates):
+            kind = "job" if isinstance(job, ir.Job) else "template"
+            if not job.plans:
+                continue
+            ok = [plan_staffable(self.m, job, plan, cache) for plan in job.plans]
+            if any(ok):
+                for plan, good in zip(job.plans, ok, strict=True):
+                    if not good:
+                        self.out.append(
+                            Diagnostic("W004", f"plan `{plan.name}` of {kind} `{job.name}` can never be staffed",
+                                       self.span("plan", job.name, plan.name), Severity.WARNING,
+                                       notes=self._why(job, plan))
+                        )
+                continue
+            notes = []
+            for plan in job.plans:
+                notes += [f"plan `{plan.name}`: {why}" for why in self._why(job, plan)]
+            self.out.append(
+                Diagnostic("E405", f"{kind} `{job.name}` cannot be staffed: no plan has enough distinct valid robots with the abilities",
+                           self.span(kind, job.name), notes=notes,
+                           help="give a robot the missing ability, relax the robot restrictions, or add a plan")
+            )
+
+    def _why(self, job, plan: ir.Plan) -> list[str]:
+        reasons = []
+        candidates = []
+        for op in plan.operations:
+            robots = eligible_robots(self.m, job, op)
+            candidates.append(tuple(robots))
+            if not robots:
+                capable = [r.name for r in self.m.robots if r.ability(op.operation)]
+                if not capable:
+                    reasons.append(f"no robot can `{op.operation}`")
+                else:
+                    reasons.append(f"`{op.operation}` can be done by {', '.join(f'`{c}`' for c in capable)}, but the restrictions exclude them")
+        if not reasons:
+            reasons.append(f"its {len(plan.operations)} operations need {len(plan.operations)} distinct robots; "
+                           f"only {_matching_size(candidates)} can be assigned at once")
+        return reasons
+
+    def _continuity(self) -> None:
+        jobs = {j.name: j for j in self.m.jobs}
+        for c in self.m.continuity:
+            span = self.span("continuity", c.source, c.target, c.operation)
+            if not self.graph.has_edge(c.source, c.target):
+                self.out.append(
+                    Diagnostic("E402", f"continuity `{c.source} -> {c.target}` is not a precedence arc", span,
+                               help=f"add `precedence {c.source} -> {c.target};`")
+                )
+                continue
+            a, b = jobs[c.source], jobs[c.target]
+            missing = [j.name for j in (a, b) if not any(op.operation == c.operation for p in j.plans for op in p.operations)]
+            if missing:
+                self.out.append(
+                    Diagnostic("E403", f"continuity on `{c.operation}`: " + " and ".join(f"`{n}`" for n in missing)
+                               + (" has" if len(missing) == 1 else " have") + f" no plan with `{c.operation}`", span,
+                               help=f"add `{c.operation}` to a plan of each job, or drop this continuity")
+                )
+                continue
+            robots_a = {r for p in a.plans for op in p.operations if op.operation == c.operation for r in eligible_robots(self.m, a, op)}
+            robots_b = {r for p in b.plans for op in p.operations if op.operation == c.operation for r in eligible_robots(self.m, b, op)}
+            if not robots_a & robots_b:
+                self.out.append(
+                    Diagnostic("E404", f"no single robot can `{c.operation}` in both `{c.source}` and `{c.target}`", span,
+                               notes=[f"`{c.source}`: " + (", ".join(sorted(robots_a)) or "none"),
+                                      f"`{c.target}`: " + (", ".join(sorted(robots_b)) or "none")],
+                               help="allow one robot in both jobs")
+                )
+
+    def _affix_order(self) -> None:
+        movers: dict[str, list[str]] = {}
+        for job in self.m.jobs:
+            if job.kind == "move" and job.component:
+                movers.setdefault(job.component, []).append(job.name)
+        joints = {j.name: j for j in self.m.joints}
+        try:
+            acyclic = nx.is_directed_acyclic_graph(self.graph)
+        except nx.NetworkXException:
+            acyclic = False
+        for job in self.m.jobs:
+            if job.kind != "affix" or job.joint not in joints:
+                continue
+            preds = set(self.graph.predecessors(job.name))
+            for component in joints[job.joint].components:
+                for mover in movers.get(component, []):
+                    if mover in preds or (acyclic and nx.has_path(self.graph, mover, job.name)):
+                        continue
+                    self.out.append(
+                        Diagnostic("W002", f"affix job `{job.name}` is not preceded by `{mover}`, which moves its component `{component}`",
+                                   self.span("job", job.name), Severity.WARNING,
+                                   help=f"add `precedence {mover} -> {job.name};`")
+                    )
+
+
+def check_model(model: ir.Model) -> list[Diagnostic]:
+    return Checker(model).run()

@@ -1,0 +1,437 @@
+"""Expression evaluation: syntax-tree expressions → values with units.
+
+Plain numbers stay plain (``dim is None``) until a property gives them the
+model unit of the dimension it expects; numbers with a unit are converted to
+the model's units at once. Names that are not parameters or loop variables
+evaluate to references, resolved later against declarations.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from spdl.diagnostics import Span
+from spdl.lang import ast
+from spdl.lang.units import NONE, UNIT_ALIASES, Dim, UnitError, UnitSystem, dimension_name
+
+
+class EvalError(Exception):
+    def __init__(self, code: str, message: str, span: Span | None, help: str | None = None, notes=None):
+        super().__init__(message)
+        self.code, self.message, self.span, self.help = code, message, span, help
+        self.notes = list(notes or [])
+
+
+class Reported(EvalError):
+    """An expression used a parameter whose own value failed (and was reported): drop it quietly."""
+
+    def __init__(self, span: Span | None):
+        super().__init__("", "uses a parameter that has an error", span)
+
+
+# ---------------------------------------------------------------- values
+
+
+@dataclass(frozen=True, slots=True)
+class Q:
+    """A number in model units; ``dim`` None for a plain number."""
+
+    value: float
+    dim: Dim | None
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Str:
+    value: str
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class BoolV:
+    value: bool
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class NameRef:
+    """A reference to a declaration, e.g. ``strut[3]`` (``base`` is ``strut``)."""
+
+    name: str
+    base: str
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class ListV:
+    items: tuple
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class TupleV:
+    items: tuple
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class TableV:
+    entries: tuple  # of (key, value)
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class CallV:
+    """A constructor call kept for the property that interprets it:
+    ``normal``, ``uniform``, ``triangular``, ``minor``, ``major``, ``energy``, ``type``, ``grid``, ``box``."""
+
+    func: str
+    args: tuple
+    span: Span | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class Failed:
+    """The value of a parameter whose expression had an error (reported where it was declared)."""
+
+    span: Span | None = None
+
+
+Value = Q | Str | BoolV | NameRef | ListV | TupleV | TableV | CallV | Failed
+
+#: calls interpreted by properties rather than computed
+CONSTRUCTORS = {
+    "normal": 2,
+    "uniform": 2,
+    "triangular": 3,
+    "minor": 2,
+    "major": 1,
+    "energy": 1,
+    "type": 1,
+    "grid": (2, 3),
+    "box": 2,
+}
+
+_MATH1: dict[str, Callable[[float], float]] = {
+    "sqrt": math.sqrt,
+    "floor": math.floor,
+    "ceil": math.ceil,
+    "round": round,
+    "sin": math.sin,
+    "cos": math.cos,
+    "tan": math.tan,
+}
+
+FUNCTIONS = sorted(set(CONSTRUCTORS) | set(_MATH1) | {"abs", "min", "max", "atan2", "len"})
+CONSTANTS = {"pi": math.pi}
+
+
+def describe(value: Value) -> str:
+    if isinstance(value, Q):
+        return dimension_name(value.dim)
+    return {
+        Str: "a string",
+        BoolV: "a boolean",
+        NameRef: "a name",
+        ListV: "a list",
+        TupleV: "a tuple",
+        TableV: "a table",
+        CallV: "a call",
+        Failed: "a value with an error",
+    }[type(value)]
+
+
+def format_index(value: Value) -> str:
+    """How an index value appears in a generated name: ``strut[3]``, ``node[a]``."""
+    if isinstance(value, Q):
+        if value.dim is not None:
+            raise EvalError("E204", "an index must be a plain number or a name", value.span)
+        if value.value != int(value.value):
+            raise EvalError("E204", f"an index must be a whole number, found {value.value:g}", value.span)
+        return str(int(value.value))
+    if isinstance(value, NameRef):
+        return value.name
+    if isinstance(value, Str):
+        return value.value
+    raise EvalError("E204", f"an index must be a number or a name, found {describe(value)}", value.span)
+
+
+# ---------------------------------------------------------------- evaluator
+
+
+@dataclass
+class Env:
+    """Names visible to an expression: parameters and loop variables, innermost last."""
+
+    scopes: list[dict[str, Value]] = field(default_factory=lambda: [{}])
+    #: per scope, name → where it was declared; ``used`` collects the spans looked up
+    spans: list[dict[str, Span]] = field(default_factory=lambda: [{}])
+    used: set[Span] = field(default_factory=set)
+    #: parameter name → where it was declared (for `unused` warnings and hover)
+    declared: dict[str, Span] = field(default_factory=dict)
+
+    def lookup(self, name: str) -> Value | None:
+        for scope, spans in zip(reversed(self.scopes), reversed(self.spans), strict=True):
+            if name in scope:
+                if name in spans:
+                    self.used.add(spans[name])
+                return scope[name]
+        return None
+
+    def names(self) -> list[str]:
+        return sorted({n for scope in self.scopes for n in scope})
+
+
+class Evaluator:
+    def __init__(self, units: UnitSystem):
+        self.units = units
+
+    def eval(self, e: ast.Expr, env: Env) -> Value:
+        method = getattr(self, "_" + type(e).__name__)
+        value = method(e, env)
+        if isinstance(value, Q) and not math.isfinite(value.value):
+            raise EvalError("E203", "this number is too large", e.span, help="numbers must stay below about 1e308")
+        return value
+
+    def _Number(self, e: ast.Number, env: Env) -> Value:
+        return Q(float(e.text), None, e.span)
+
+    def _String(self, e: ast.String, env: Env) -> Value:
+        return Str(e.value, e.span)
+
+    def _Bool(self, e: ast.Bool, env: Env) -> Value:
+        return BoolV(e.value, e.span)
+
+    def _Ref(self, e: ast.Ref, env: Env) -> Value:
+        value = env.lookup(e.name)
+        if isinstance(value, Failed):
+            raise Reported(e.span)
+        if value is None and e.name in CONSTANTS and not e.indices:
+            return Q(CONSTANTS[e.name], None, e.span)
+        if value is None:
+            name = e.name + "".join(f"[{format_index(self.eval(i, env))}]" for i in e.indices)
+            return NameRef(name, e.name, e.span)
+        for index_expr in e.indices:
+            index = self.eval(index_expr, env)
+            if not isinstance(value, ListV | TupleV):
+                raise EvalError("E204", f"`{e.name}` is {describe(value)}, it cannot be indexed", e.span)
+            i = _whole(index, "an index")
+            if not -len(value.items) <= i < len(value.items):
+                raise EvalError("E204", f"index {i} is out of range for a list of {len(value.items)}", index_expr.span)
+            value = value.items[i]
+        return _respan(value, e.span)
+
+    def _Call(self, e: ast.Call, env: Env) -> Value:
+        args = tuple(self.eval(a, env) for a in e.args)
+        f = e.func
+        if f in CONSTRUCTORS:
+            arity = CONSTRUCTORS[f]
+            allowed = arity if isinstance(arity, tuple) else (arity,)
+            if len(args) not in allowed:
+                want = " or ".join(str(a) for a in allowed)
+                raise EvalError("E204", f"`{f}` takes {want} argument{'s' if allowed != (1,) else ''}, found {len(args)}", e.span)
+            return CallV(f, args, e.span)
+        if f in _MATH1 or f == "abs":
+            if len(args) != 1:
+                raise EvalError("E204", f"`{f}` takes 1 argument, found {len(args)}", e.span)
+            x = _number(args[0], f)
+            if f == "abs":
+                return Q(abs(x.value), x.dim, e.span)
+            if f in ("floor", "ceil", "round"):
+                return Q(float(_MATH1[f](x.value)), x.dim, e.span)
+            if f == "sqrt" and x.dim is not None and all(d % 2 == 0 for d in x.dim):
+                if x.value < 0:
+                    raise EvalError("E203", f"`sqrt({x.value:g})` is undefined", e.span)
+                return Q(math.sqrt(x.value), _norm(tuple(d // 2 for d in x.dim)), e.span)  # sqrt(4 m^2) = 2 m
+            if x.dim is not None:
+                raise EvalError("E201", f"`{f}` needs a plain number, found {dimension_name(x.dim)}", e.span)
+            try:
+                return Q(float(_MATH1[f](x.value)), None, e.span)
+            except ValueError:
+                raise EvalError("E203", f"`{f}({x.value:g})` is undefined", e.span) from None
+        if f in ("min", "max"):
+            items = args[0].items if len(args) == 1 and isinstance(args[0], ListV) else args
+            nums = [_number(a, f) for a in items]
+            if not nums:
+                raise EvalError("E204", f"`{f}` needs at least one number", e.span)
+            for n in nums[1:]:
+                _same_dim(nums[0], n, f, e.span)
+            pick = min if f == "min" else max
+            best = pick(nums, key=lambda q: q.value)
+            return Q(best.value, best.dim, e.span)
+        if f == "atan2":
+            if len(args) != 2:
+                raise EvalError("E204", "`atan2` takes 2 arguments", e.span)
+            y, x = _number(args[0], f), _number(args[1], f)
+            _same_dim(y, x, f, e.span)
+            return Q(math.atan2(y.value, x.value), None, e.span)
+        if f == "len":
+            if len(args) != 1 or not isinstance(args[0], ListV | TupleV):
+                raise EvalError("E204", "`len` takes one list", e.span)
+            return Q(float(len(args[0].items)), None, e.span)
+        close = difflib.get_close_matches(f, FUNCTIONS, n=1)
+        raise EvalError(
+            "E101",
+            f"unknown function `{f}`",
+            e.func_span,
+            help=f"did you mean `{close[0]}`?" if close else "functions: " + ", ".join(FUNCTIONS),
+        )
+
+    def _ListExpr(self, e: ast.ListExpr, env: Env) -> Value:
+        return ListV(tuple(self.eval(i, env) for i in e.items), e.span)
+
+    def _TupleExpr(self, e: ast.TupleExpr, env: Env) -> Value:
+        return TupleV(tuple(self.eval(i, env) for i in e.items), e.span)
+
+    def _Table(self, e: ast.Table, env: Env) -> Value:
+        return TableV(tuple((self.eval(k, env), self.eval(v, env)) for k, v in e.entries), e.span)
+
+    def _WithUnit(self, e: ast.WithUnit, env: Env) -> Value:
+        try:
+            factor, dim = self.units.convert(e.unit)
+        except UnitError as error:
+            help_text = error.help
+            if error.unknown:
+                bad = next((a for a in e.unit.split("/") if a not in self.units.known_names()), e.unit)
+                close = [UNIT_ALIASES[bad]] if bad in UNIT_ALIASES else difflib.get_close_matches(bad, self.units.known_names(), n=1)
+                help_text = f"did you mean `{close[0]}`?" if close else "units: " + ", ".join(self.units.known_names())
+            raise EvalError("E202" if error.unknown else "E201", str(error), e.unit_span, help=help_text) from None
+        return _apply_unit(self.eval(e.expr, env), factor, dim, e.span)
+
+    def _UnaryOp(self, e: ast.UnaryOp, env: Env) -> Value:
+        v = self.eval(e.operand, env)
+        if e.op == "not":
+            return BoolV(not _bool(v), e.span)
+        q = _number(v, "-")
+        return Q(-q.value, q.dim, e.span)
+
+    def _BinOp(self, e: ast.BinOp, env: Env) -> Value:
+        op = e.op
+        if op in ("and", "or"):
+            left = _bool(self.eval(e.left, env))
+            if (op == "and" and not left) or (op == "or" and left):
+                return BoolV(left, e.span)
+            return BoolV(_bool(self.eval(e.right, env)), e.span)
+        a, b = self.eval(e.left, env), self.eval(e.right, env)
+        if op in ("==", "!="):
+            equal = _plain(a) == _plain(b)
+            return BoolV(equal if op == "==" else not equal, e.span)
+        if op == "+" and isinstance(a, ListV) and isinstance(b, ListV):
+            return ListV(a.items + b.items, e.span)
+        if op == "+" and isinstance(a, Str) and isinstance(b, Str):
+            return Str(a.value + b.value, e.span)
+        x, y = _number(a, op), _number(b, op)
+        if op in ("<", "<=", ">", ">="):
+            _same_dim(x, y, op, e.span)
+            result = {"<": x.value < y.value, "<=": x.value <= y.value, ">": x.value > y.value, ">=": x.value >= y.value}[op]
+            return BoolV(result, e.span)
+        if op in ("+", "-"):
+            _same_dim(x, y, op, e.span)
+            return Q(x.value + y.value if op == "+" else x.value - y.value, x.dim, e.span)
+        if op == "*":
+            return Q(x.value * y.value, _combine(x.dim, y.dim, 1), e.span)
+        if op in ("/", "%"):
+            if y.value == 0:
+                raise EvalError("E203", "division by zero", e.span)
+            if op == "%":
+                _same_dim(x, y, op, e.span)
+                return Q(math.fmod(x.value, y.value) if x.value * y.value >= 0 else x.value % y.value, x.dim, e.span)
+            return Q(x.value / y.value, _combine(x.dim, y.dim, -1), e.span)
+        if op == "^":
+            if y.dim is not None:
+                raise EvalError("E201", "an exponent must be a plain number", e.right.span)
+            if x.dim is not None and y.value != int(y.value):
+                raise EvalError("E201", "a quantity with a unit needs a whole exponent", e.right.span)
+            try:
+                result = x.value ** y.value
+            except (OverflowError, ZeroDivisionError):
+                raise EvalError("E203", "the power is too large or undefined", e.span) from None
+            if isinstance(result, complex) or not math.isfinite(result):
+                raise EvalError("E203", "the power is undefined or too large", e.span)
+            dim = None if x.dim is None else tuple(int(d * y.value) for d in x.dim)
+            return Q(float(result), _norm(dim), e.span)
+        raise AssertionError(op)
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def _respan(value: Value, span: Span) -> Value:
+    try:
+        return type(value)(*[getattr(value, f) for f in value.__dataclass_fields__ if f != "span"], span=span)
+    except TypeError:
+        return value
+
+
+def _norm(dim: Dim | None) -> Dim | None:
+    return None if dim is None or dim == NONE else dim
+
+
+def _combine(a: Dim | None, b: Dim | None, sign: int) -> Dim | None:
+    if a is None and b is None:
+        return None
+    a, b = a or NONE, b or NONE
+    return _norm(tuple(x + sign * y for x, y in zip(a, b, strict=True)))
+
+
+def _number(v: Value, what: str) -> Q:
+    if not isinstance(v, Q):
+        raise EvalError("E204", f"`{what}` needs a number, found {describe(v)}", v.span)
+    if not math.isfinite(v.value):
+        raise EvalError("E203", "the number is too large", v.span)
+    return v
+
+
+def _whole(v: Value, what: str) -> int:
+    q = _number(v, what)
+    if q.dim is not None or q.value != int(q.value):
+        raise EvalError("E204", f"{what} must be a whole plain number", v.span)
+    return int(q.value)
+
+
+def _bool(v: Value) -> bool:
+    if not isinstance(v, BoolV):
+        raise EvalError("E204", f"expected a boolean (`true` or `false`), found {describe(v)}", v.span)
+    return v.value
+
+
+def _same_dim(x: Q, y: Q, op: str, span: Span | None) -> None:
+    if x.dim != y.dim:
+        raise EvalError(
+            "E201",
+            f"`{op}` between {dimension_name(x.dim)} and {dimension_name(y.dim)}",
+            span,
+            help="give both sides the same kind of unit (a plain number has none: write `2 s`, not `2`)",
+        )
+
+
+def _plain(v: Value):
+    if isinstance(v, Q):
+        return ("q", v.value, v.dim)
+    if isinstance(v, ListV | TupleV):
+        return tuple(_plain(i) for i in v.items)
+    if isinstance(v, NameRef):
+        return ("name", v.name)
+    return (type(v).__name__, getattr(v, "value", None))
+
+
+def _apply_unit(v: Value, factor: float, dim: Dim, span: Span) -> Value:
+    """Give ``dim`` to the plain numbers inside ``v`` (``normal(4, 1) s``, ``{3: 0.5} s``)."""
+    if isinstance(v, Q):
+        if v.dim is not None:
+            raise EvalError("E201", f"this already has a unit ({dimension_name(v.dim)})", span)
+        return Q(v.value * factor, dim, span)
+    if isinstance(v, CallV) and v.func in ("normal", "uniform", "triangular"):
+        return CallV(v.func, tuple(_apply_unit(a, factor, dim, a.span) if _is_plain(a) else a for a in v.args), span)
+    if isinstance(v, TableV):
+        return TableV(tuple((_apply_unit(k, factor, dim, k.span) if _is_plain(k) else k, p) for k, p in v.entries), span)
+    if isinstance(v, TupleV | ListV):
+        return type(v)(tuple(_apply_unit(a, factor, dim, a.span) if _is_plain(a) else a for a in v.items), span)
+    raise EvalError("E204", f"a unit cannot apply to {describe(v)}", span)
+
+
+def _is_plain(v: Value) -> bool:
+    return isinstance(v, Q) and v.dim is None

@@ -1,0 +1,690 @@
+"""Flat declarations → the typed IR, resolving every name and checking every value.
+
+Each declaration kind has its own namespace (an operation and a template may
+share a name, as in the paper); a reference position always knows which kind it
+expects, so a name of the wrong kind is reported as such.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import difflib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from spdl import ir
+from spdl.diagnostics import Diagnostic, Severity, Span
+from spdl.distributions import Constant, Discrete, Normal, Triangular, Uniform
+from spdl.lang.evaluate import BoolV, CallV, Failed, ListV, NameRef, Q, Str, TableV, TupleV, Value, describe
+from spdl.lang.expand import Expanded, FlatAbility, FlatDecl, FlatPlan, FlatProperty
+from spdl.lang.units import DISTANCE, ENERGY, ENERGY_PER_DISTANCE, MASS, SPEED, TIME, Dim, dimension_name
+
+KINDS = ("operation", "point", "component", "joint", "robot", "job", "template", "scenario")
+
+
+class _Bad(Exception):
+    """A value was reported; skip the property it belongs to."""
+
+
+@dataclass
+class _Symbol:
+    decl: FlatDecl | None
+    span: Span
+
+
+class Lowerer:
+    def __init__(self, expanded: Expanded):
+        self.x = expanded
+        self.units = expanded.units
+        self.diagnostics: list[Diagnostic] = []
+        self.symbols: dict[str, dict[str, _Symbol]] = {k: {} for k in KINDS}
+        self.used: set[tuple[str, str]] = set()
+        #: names offered by a "did you mean": the typo was meant to use them
+        self.suggested: set[tuple[str, str]] = set()
+        #: (kind, name, key) of properties whose value had an error while expanding
+        self._failed: set[tuple[str, str, str]] = set()
+        #: the property being converted (named in range messages)
+        self._key: str | None = None
+        self.model = ir.Model()
+        self.smap: dict[tuple, Span] = {}
+        self._points: dict[str, ir.Point] = {}
+        self._components: dict[str, ir.Component] = {}
+        self._joints: dict[str, ir.Joint] = {}
+
+    # reporting ---------------------------------------------------------------
+    def error(self, code: str, message: str, span: Span | None, *, notes=None, help=None, severity=Severity.ERROR):
+        self.diagnostics.append(Diagnostic(code, message, span, severity, list(notes or []), help))
+
+    def bad(self, code: str, message: str, span: Span | None, **kw) -> _Bad:
+        self.error(code, message, span, **kw)
+        return _Bad()
+
+    # driver ------------------------------------------------------------------
+    def run(self) -> ir.Model:
+        x, m = self.x, self.model
+        m.name = x.model_name
+        m.doc = x.model_doc
+        m.units = ir.Units(time=self.units.time, distance=self.units.distance, energy=self.units.energy, mass=self.units.mass)
+        self._declare()
+        self._settings()
+        for name, span, doc in x.operations:
+            if self.symbols["operation"][name].span is span:
+                m.operations.append(ir.Operation(name=name, doc=doc))
+                self.smap[("operation", name)] = span
+        lowerers: dict[str, Callable[[FlatDecl, dict[str, FlatProperty]], None]] = {
+            "point": self._point,
+            "component": self._component,
+            "joint": self._joint,
+            "robot": self._robot,
+            "job": self._job,
+            "template": self._template,
+            "scenario": self._scenario,
+        }
+        order = ("point", "component", "joint", "robot", "template", "job", "scenario")
+        by_kind: dict[str, list[FlatDecl]] = {k: [] for k in order}
+        for d in x.decls:
+            if self.symbols[d.kind][d.name].decl is d:
+                by_kind[d.kind].append(d)
+        for kind in order:
+            for d in by_kind[kind]:
+                self.smap[(kind, d.name)] = d.name_span
+                self.smap[(kind, d.name, "decl")] = d.span
+                props = self._props(d)
+                with contextlib.suppress(_Bad):
+                    lowerers[kind](d, props)
+        self._arcs()
+        self._continuity()
+        self._distances()
+        self._state()
+        m._complete = not any(d.is_error for d in self.x.diagnostics + self.diagnostics)
+        self._unused()
+        m._source_map = self.smap
+        return m
+
+    def _declare(self) -> None:
+        for name, span, _ in self.x.operations:
+            self._add("operation", name, None, span)
+        for d in self.x.decls:
+            self._add(d.kind, d.name, d, d.name_span)
+
+    def _add(self, kind: str, name: str, decl: FlatDecl | None, span: Span) -> None:
+        table = self.symbols[kind]
+        if name in table:
+            first = table[name].span
+            if first == span:  # the same declaration generated twice by a loop
+                self.error("E102", f"{kind} `{name}` is declared twice (the loop generates the same name again)", span,
+                           help="put the loop variable into the name, e.g. `strut[i]`")
+            else:
+                self.error("E102", f"{kind} `{name}` is declared twice", span, notes=[f"first declared at {first}"])
+            return
+        table[name] = _Symbol(decl, span)
+
+    # names -------------------------------------------------------------------
+    def resolve(self, value: Value, kind: str, what: str | None = None) -> str:
+        if not isinstance(value, NameRef | Str) or isinstance(value, Str):
+            raise self.bad("E108", f"expected the name of {_a(kind)}, found {describe(value)}", value.span)
+        name = value.name
+        if name in self.symbols[kind]:
+            self.used.add((kind, name))
+            return name
+        other = [k for k in KINDS if name in self.symbols[k]]
+        if other:
+            raise self.bad("E104", f"`{name}` is {_a(other[0])}, but {_a(kind)} is expected here", value.span,
+                           notes=[f"`{name}` is declared at {self.symbols[other[0]][name].span}"])
+        close = difflib.get_close_matches(name, list(self.symbols[kind]), n=1, cutoff=0.6)
+        if close:
+            self.suggested.add((kind, close[0]))
+        help_text = f"did you mean `{close[0]}`?" if close else (f"declare it: `{kind} {name} ...`" if kind != "operation" else f"declare it: `operation {name};`")
+        raise self.bad("E101", f"unknown {kind} `{name}`", value.span, help=help_text)
+
+    def _props(self, d: FlatDecl) -> dict[str, FlatProperty]:
+        props: dict[str, FlatProperty] = {}
+        for item in d.items:
+            if isinstance(item, FlatProperty):
+                if isinstance(item.value, Failed):  # reported when it was evaluated
+                    self._failed.add((d.kind, d.name, item.key))
+                    continue
+                if item.key in props:
+                    self.error("E107", f"`{item.key}` is set twice", item.key_span, notes=[f"first set at {props[item.key].key_span}"])
+                    continue
+                props[item.key] = item
+                self.smap[(d.kind, d.name, item.key)] = item.span
+        return props
+
+    def _check_keys(self, d: FlatDecl, props: dict[str, FlatProperty], allowed: tuple[str, ...], required=()) -> None:
+        for key, p in props.items():
+            if key not in allowed:
+                close = difflib.get_close_matches(key, allowed, n=1)
+                self.error("E105", f"a {d.kind} has no property `{key}`", p.key_span,
+                           help=f"did you mean `{close[0]}`?" if close else "properties: " + ", ".join(allowed))
+        for key in required:
+            if key not in props and (d.kind, d.name, key) not in self._failed:
+                self.error("E106", f"{d.kind} `{d.name}` needs `{key}`", d.name_span, help=f"add `{key} = ...;`")
+        for item in d.items:
+            if isinstance(item, FlatAbility) and d.kind != "robot":
+                self.error("E105", f"only robots have abilities (`can`), not a {d.kind}", item.span)
+            if isinstance(item, FlatPlan) and d.kind not in ("job", "template"):
+                self.error("E105", f"only jobs and templates have plans, not a {d.kind}", item.span)
+
+    def _opt(self, props: dict[str, FlatProperty], key: str, convert: Callable[[Value], object], default=None):
+        if key not in props:
+            return default
+        self._key = key
+        try:
+            return convert(props[key].value)
+        except _Bad:
+            return default
+        finally:
+            self._key = None
+
+    def _subject(self) -> str:
+        """``speed `` while a property is converted, so a range message names it."""
+        return f"`{self._key}` " if self._key else ""
+
+    # values ------------------------------------------------------------------
+    def quantity(self, dim: Dim, *, positive=False, nonnegative=True) -> Callable[[Value], float]:
+        def convert(v: Value) -> float:
+            if not isinstance(v, Q):
+                raise self.bad("E108", f"expected {dimension_name(dim)}, found {describe(v)}", v.span)
+            if v.dim is not None and v.dim != dim:
+                raise self.bad("E201", f"expected {dimension_name(dim)}, found {dimension_name(v.dim)}", v.span,
+                               help=f"write it in a unit of {dimension_name(dim)}, e.g. `{self.units.describe(dim)}`")
+            if not math.isfinite(v.value):
+                raise self.bad("E108", "the value is not finite", v.span)
+            if positive and v.value <= 0:
+                raise self.bad("E108", f"{self._subject()}must be greater than zero, found {v.value:g}", v.span)
+            if nonnegative and v.value < 0:
+                raise self.bad("E108", f"{self._subject()}must not be negative, found {v.value:g}", v.span)
+            return v.value
+
+        return convert
+
+    def plain(self, v: Value, *, low=None, high=None, whole=False) -> float:
+        if not isinstance(v, Q) or v.dim is not None:
+            raise self.bad("E108" if not isinstance(v, Q) else "E201", f"expected a plain number, found {describe(v)}", v.span)
+        if whole and abs(v.value) >= 2**53:  # from here on a float does not hold every whole number
+            raise self.bad("E108", f"{v.value:g} is too large for a whole number (the limit is 2^53)", v.span)
+        if whole and v.value != int(v.value):
+            raise self.bad("E108", f"{self._subject()}must be a whole number, found {v.value:g}", v.span)
+        if (low is not None and v.value < low) or (high is not None and v.value > high):
+            bounds = f"at least {low:g}" if high is None else f"between {low:g} and {high:g}"
+            raise self.bad("E108", f"{self._subject()}must be {bounds}, found {v.value:g}", v.span)
+        return v.value
+
+    def probability(self, v: Value) -> float:
+        if not isinstance(v, Q) or v.dim is not None:
+            raise self.bad("E108", f"expected a probability (a plain number), found {describe(v)}", v.span)
+        if not 0 <= v.value <= 1:
+            raise self.bad("E302", f"probability {v.value:g} is outside [0, 1]", v.span)
+        return v.value
+
+    def label(self, v: Value) -> str:
+        if isinstance(v, Str | NameRef):
+            return v.value if isinstance(v, Str) else v.name
+        raise self.bad("E108", f"expected a name or a string, found {describe(v)}", v.span)
+
+    def boolean(self, v: Value) -> bool:
+        if isinstance(v, BoolV):
+            return v.value
+        raise self.bad("E108", f"expected `true` or `false`, found {describe(v)}", v.span)
+
+    def coords(self, v: Value) -> tuple[float, ...]:
+        if not isinstance(v, TupleV | ListV) or not 2 <= len(v.items) <= 3:
+            raise self.bad("E108", f"expected coordinates `(x, y)` or `(x, y, z)`, found {describe(v)}", v.span)
+        return tuple(self.quantity(DISTANCE, nonnegative=False)(c) for c in v.items)
+
+    def location(self, v: Value) -> ir.Location:
+        if isinstance(v, NameRef):
+            name = self.resolve(v, "point")
+            point = self._points.get(name)
+            if point is None:  # the point itself was invalid (reported there)
+                raise _Bad
+            return ir.Location(point=name, coords=point.location)
+        return ir.Location(coords=self.coords(v))
+
+    def names(self, v: Value, kind: str) -> list[str]:
+        items = v.items if isinstance(v, ListV) else (v,)
+        out = []
+        for item in items:
+            with contextlib.suppress(_Bad):
+                out.append(self.resolve(item, kind))
+        return out
+
+    def robot_selection(self, v: Value) -> list[str]:
+        """A robot, ``type(walker)``, or a list of those → robot names."""
+        items = v.items if isinstance(v, ListV) else (v,)
+        chosen: list[str] = []
+        for item in items:
+            if isinstance(item, CallV) and item.func == "type":
+                wanted = self.label(item.args[0])
+                matches = [r.name for r in self.model.robots if r.type == wanted]
+                if not matches:
+                    types = sorted({r.type for r in self.model.robots if r.type})
+                    close = difflib.get_close_matches(wanted, types, n=1)
+                    self.error("E101", f"no robot has type `{wanted}`", item.span,
+                               help=f"did you mean `{close[0]}`?" if close else ("robot types: " + ", ".join(types) if types else None))
+                chosen += [m for m in matches if m not in chosen]
+            else:
+                try:
+                    name = self.resolve(item, "robot")
+                except _Bad:
+                    continue
+                if name not in chosen:
+                    chosen.append(name)
+        return chosen
+
+    def distribution(self, v: Value):
+        time = self.quantity(TIME)
+        if isinstance(v, Q):
+            return Constant(value=time(v))
+        if isinstance(v, CallV) and v.func in ("normal", "uniform", "triangular"):
+            args = [self.quantity(TIME, nonnegative=False)(a) for a in v.args]
+            if v.func == "normal":
+                mu, sigma = args
+                if sigma < 0:
+                    raise self.bad("E301", f"the standard deviation of a normal distribution must not be negative, found {sigma:g}", v.args[1].span)
+                if mu < 0:
+                    raise self.bad("E301", f"a duration's mean must not be negative, found {mu:g}", v.args[0].span)
+                return Normal(mean=mu, std=sigma)
+            if any(a < 0 for a in args):
+                raise self.bad("E301", "a duration must not be negative", v.span)
+            if v.func == "uniform":
+                low, high = args
+                if low > high:
+                    raise self.bad("E301", f"uniform(a, b) needs a <= b, found {low:g} > {high:g}", v.span)
+                return Uniform(low=low, high=high)
+            low, mode, high = args
+            if not low <= mode <= high:
+                raise self.bad("E301", f"triangular(a, mode, b) needs a <= mode <= b, found {low:g}, {mode:g}, {high:g}", v.span)
+            return Triangular(low=low, mode=mode, high=high)
+        if isinstance(v, TableV):
+            if not v.entries:
+                raise self.bad("E301", "a discrete table needs at least one entry", v.span)
+            values = [time(k) for k, _ in v.entries]
+            probabilities = [self.probability(p) for _, p in v.entries]
+            total = sum(probabilities)
+            if abs(total - 1.0) > 1e-9:
+                raise self.bad("E303", f"the probabilities of this table sum to {total:g}, not 1", v.span,
+                               notes=[" + ".join(f"{p:g}" for p in probabilities) + f" = {total:g}"],
+                               help="adjust them so they add up to 1")
+            return Discrete(values=values, probabilities=probabilities)
+        raise self.bad("E108", f"expected a duration or a distribution (`normal`, `uniform`, `triangular`, `{{value: probability}}`), found {describe(v)}", v.span)
+
+    # settings ------------------------------------------------------------------
+    def _settings(self) -> None:
+        m = self.model
+        seen: dict[str, FlatProperty] = {}
+        for p in self.x.settings:
+            if isinstance(p.value, Failed):
+                continue
+            if p.key in seen:
+                self.error("E107", f"`{p.key}` is set twice", p.key_span, notes=[f"first set at {seen[p.key].key_span}"])
+                continue
+            seen[p.key] = p
+            self.smap[("model", p.key)] = p.span
+            try:
+                if p.key == "tick":
+                    m.tick = self._opt({"tick": p}, "tick", self.quantity(TIME, positive=True), m.tick)
+                elif p.key == "metric":
+                    m.metric = self._choice(p.value, ("euclidean", "manhattan"))  # type: ignore[assignment]
+                elif p.key == "objective":
+                    items = p.value.items if isinstance(p.value, ListV) else (p.value,)
+                    m.objective = [self._choice(i, ("makespan", "weighted_completion", "travel")) for i in items]  # type: ignore[misc]
+                    if len(set(m.objective)) != len(m.objective):
+                        self.error("E108", "an objective criterion is repeated", p.value.span)
+                else:
+                    allowed = ("tick", "metric", "objective")
+                    close = difflib.get_close_matches(p.key, allowed, n=1)
+                    self.error("E105", f"the model block has no setting `{p.key}`", p.key_span,
+                               help=f"did you mean `{close[0]}`?" if close else "settings: unit, " + ", ".join(allowed))
+            except _Bad:
+                pass
+
+    def _choice(self, v: Value, options: tuple[str, ...]) -> str:
+        if isinstance(v, NameRef | Str):
+            word = v.name if isinstance(v, NameRef) else v.value
+            if word in options:
+                return word
+            close = difflib.get_close_matches(word, options, n=1)
+            raise self.bad("E108", f"`{word}` is not one of " + ", ".join(f"`{o}`" for o in options), v.span,
+                           help=f"did you mean `{close[0]}`?" if close else None)
+        raise self.bad("E108", "expected one of " + ", ".join(f"`{o}`" for o in options) + f", found {describe(v)}", v.span)
+
+    # declarations ------------------------------------------------------------------
+    def _point(self, d: FlatDecl, props: dict[str, FlatProperty]) -> None:
+        self._check_keys(d, props, ("at", "type"), required=("at",))
+        if "at" not in props:
+            raise _Bad
+        point = ir.Point(name=d.name, type=self._opt(props, "type", self.label), location=self.coords(props["at"].value), doc=d.doc)
+        self.model.points.append(point)
+        self._points[d.name] = point
+
+    def _component(self, d: FlatDecl, props: dict[str, FlatProperty]) -> None:
+        self._check_keys(d, props, ("type", "start", "goal", "weight"))
+        self._components[d.name] = component = (
+            ir.Component(
+                name=d.name,
+                type=self._opt(props, "type", self.label),
+                start=self._opt(props, "start", self.location),
+                goal=self._opt(props, "goal", self.location),
+                weight=self._opt(props, "weight", self.quantity(MASS)),
+                doc=d.doc,
+            )
+        )
+        self.model.components.append(component)
+
+    def _joint(self, d: FlatDecl, props: dict[str, FlatProperty]) -> None:
+        self._check_keys(d, props, ("type", "at", "joins"))
+        self._joints[d.name] = joint = (
+            ir.Joint(
+                name=d.name,
+                type=self._opt(props, "type", self.label),
+                location=self._opt(props, "at", self.location),
+                components=self._opt(props, "joins", lambda v: self.names(v, "component"), []),
+                doc=d.doc,
+            )
+        )
+        self.model.joints.append(joint)
+
+    def _robot(self, d: FlatDecl, props: dict[str, FlatProperty]) -> None:
+        self._check_keys(d, props, ("type", "at", "speed", "reach", "energy", "travel_energy"))
+        abilities: list[ir.Ability] = []
+        seen: dict[str, Span] = {}
+        for item in d.items:
+            if not isinstance(item, FlatAbility):
+                continue
+            try:
+                ability = self._ability(item)
+            except _Bad:
+                continue
+            if ability.operation in seen:
+                self.error("E107", f"robot `{d.name}` has two abilities for `{ability.operation}`", item.span,
+                           notes=[f"first at {seen[ability.operation]}"])
+                continue
+            seen[ability.operation] = item.span
+            self.smap[("ability", d.name, ability.operation)] = item.span
+            abilities.append(ability)
+        self.model.robots.append(
+            ir.Robot(
+                name=d.name,
+                type=self._opt(props, "type", self.label),
+                location=self._opt(props, "at", self.location),
+                speed=self._opt(props, "speed", self.quantity(SPEED, positive=True)),
+                reach=self._opt(props, "reach", self.quantity(DISTANCE), 0.0),
+                energy_capacity=self._opt(props, "energy", self.quantity(ENERGY)),
+                travel_energy=self._opt(props, "travel_energy", self.quantity(ENERGY_PER_DISTANCE), 0.0),
+                abilities=abilities,
+                doc=d.doc,
+            )
+        )
+
+    def _ability(self, item: FlatAbility) -> ir.Ability:
+        operation = self.resolve(item.operation, "operation")
+        duration = self.distribution(item.values[0])
+        minor, major, energy = None, 0.0, 0.0
+        for v in item.values[1:]:
+            if not isinstance(v, CallV) or v.func not in ("minor", "major", "energy"):
+                raise self.bad("E108", f"expected `minor(p, delay)`, `major(p)` or `energy(e)`, found {describe(v)}", v.span)
+            if v.func == "minor":
+                minor = ir.MinorFailure(probability=self.probability(v.args[0]), delay=self.distribution(v.args[1]))
+            elif v.func == "major":
+                major = self.probability(v.args[0])
+                if major >= 1:
+                    raise self.bad("E302", "a major-failure probability of 1 means the operation never succeeds", v.args[0].span,
+                                   help="use a probability below 1")
+            else:
+                energy = self.quantity(ENERGY)(v.args[0])
+        return ir.Ability(operation=operation, duration=duration, minor=minor, major=major, energy=energy)
+
+    def _plans(self, d: FlatDecl) -> list[ir.Plan]:
+        plans = []
+        names: set[str] = set()
+        for item in d.items:
+            if not isinstance(item, FlatPlan):
+                continue
+            name = item.name or f"p{len(plans) + 1}"
+            if name in names:
+                self.error("E102", f"plan `{name}` is declared twice in {d.kind} `{d.name}`", item.span)
+                continue
+            names.add(name)
+            ops = []
+            ok = True
+            for op in item.ops:
+                try:
+                    operation = self.resolve(op.operation, "operation")
+                except _Bad:
+                    ok = False
+                    continue
+                robots = self.robot_selection(op.by) if op.by is not None else None
+                ops.append(ir.PlanOperation(operation=operation, robots=robots))
+            if ok:
+                plans.append(ir.Plan(name=name, operations=ops))
+                self.smap[("plan", d.name, name)] = item.span
+        return plans
+
+    def _job(self, d: FlatDecl, props: dict[str, FlatProperty]) -> None:
+        self._check_keys(d, props, ("move", "affix", "at", "robots", "type", "weight", "release", "deadline"))
+        kinds = [k for k in ("move", "affix", "at") if k in props]
+        if len(kinds) > 1:
+            self.error("E108", f"a job is one of `move`, `affix` or `at`; this one sets {' and '.join(f'`{k}`' for k in kinds)}",
+                       props[kinds[1]].key_span)
+        job = ir.Job(name=d.name, doc=d.doc)
+        if "move" in props:
+            job.kind = "move"
+            job.component = self._opt(props, "move", lambda v: self.resolve(v, "component"))
+            component = self._components.get(job.component or "")
+            if component is not None:
+                job.start, job.end = component.start, component.goal
+                if component.goal is None:
+                    self.error("E106", f"component `{component.name}` is moved by job `{d.name}` but has no `goal`",
+                               props["move"].value.span, help=f"add `goal = ...;` to component `{component.name}`")
+        elif "affix" in props:
+            job.kind = "affix"
+            job.joint = self._opt(props, "affix", lambda v: self.resolve(v, "joint"))
+            joint = self._joints.get(job.joint or "")
+            if joint is not None:
+                job.start = job.end = joint.location
+        elif "at" in props:
+            job.start = job.end = self._opt(props, "at", self.location)
+        job.plans = self._plans(d)
+        job.robots = self._opt(props, "robots", self.robot_selection)
+        job.type = self._opt(props, "type", self.label)
+        job.weight = self._opt(props, "weight", lambda v: self.plain(v, low=0), 1.0)
+        job.release = self._opt(props, "release", self.quantity(TIME), 0.0)
+        job.deadline = self._opt(props, "deadline", self.quantity(TIME))
+        if not any(isinstance(i, FlatPlan) for i in d.items):
+            self.error("E406", f"job `{d.name}` has no plan", d.name_span,
+                       help="add a plan listing the operations it needs, e.g. `plan { grasp }`")
+        self.model.jobs.append(job)
+
+    def _template(self, d: FlatDecl, props: dict[str, FlatProperty]) -> None:
+        self._check_keys(d, props, ("robots", "type", "weight"))
+        if not any(isinstance(i, FlatPlan) for i in d.items):
+            self.error("E406", f"template `{d.name}` has no plan", d.name_span, help="add a plan, e.g. `plan { grasp }`")
+        self.model.templates.append(
+            ir.Template(
+                name=d.name,
+                plans=self._plans(d),
+                robots=self._opt(props, "robots", self.robot_selection),
+                type=self._opt(props, "type", self.label),
+                weight=self._opt(props, "weight", lambda v: self.plain(v, low=0), 1.0),
+                doc=d.doc,
+            )
+        )
+
+    def _scenario(self, d: FlatDecl, props: dict[str, FlatProperty]) -> None:
+        self._check_keys(d, props, ("jobs", "mix", "region", "visible", "seed", "travel"), required=("jobs", "mix", "region"))
+        if not all(k in props for k in ("jobs", "mix", "region")):
+            self._opt(props, "mix", self._mix)  # still mark its templates used
+            raise _Bad
+        jobs = self._opt(props, "jobs", lambda v: int(self.plain(v, low=1, whole=True)))
+        if jobs is None:
+            raise _Bad
+        mix = self._mix(props["mix"].value)
+        region = self._region(props["region"].value)
+        visible = int(self._opt(props, "visible", lambda v: self.plain(v, low=1, whole=True), 3))
+        seed = self._opt(props, "seed", lambda v: int(self.plain(v, low=0, whole=True)))
+        self.model.scenarios.append(
+            ir.Scenario(name=d.name, jobs=jobs, mix=mix, region=region, visible=visible, seed=seed,
+                        travel=self._opt(props, "travel", self.boolean, True), doc=d.doc)
+        )
+
+    def _mix(self, v: Value) -> dict[str, float]:
+        if isinstance(v, ListV):
+            return {name: 1.0 for name in self.names(v, "template")}
+        if not isinstance(v, TableV):
+            raise self.bad("E108", f"expected a mix `{{template: weight, ...}}` or a list of templates, found {describe(v)}", v.span)
+        mix: dict[str, float] = {}
+        for key, weight in v.entries:
+            try:
+                mix[self.resolve(key, "template")] = self.plain(weight, low=0)
+            except _Bad:
+                continue
+        if mix and sum(mix.values()) <= 0:
+            raise self.bad("E108", "the mix weights sum to zero", v.span)
+        if not mix:
+            raise _Bad
+        return mix
+
+    def _region(self, v: Value) -> ir.Grid | ir.Box:
+        if isinstance(v, CallV) and v.func == "grid":
+            width = int(self.plain(v.args[0], low=1, whole=True))
+            height = int(self.plain(v.args[1], low=1, whole=True))
+            cell = self.quantity(DISTANCE, positive=True)(v.args[2]) if len(v.args) > 2 else 1.0
+            return ir.Grid(width=width, height=height, cell=cell)
+        if isinstance(v, CallV) and v.func == "box":
+            low, high = self.coords(v.args[0]), self.coords(v.args[1])
+            if len(low) != len(high) or any(a > b for a, b in zip(low, high, strict=False)):
+                raise self.bad("E108", "box(low, high) needs corners of the same size with low <= high", v.span)
+            return ir.Box(low=low, high=high)
+        raise self.bad("E108", f"expected `grid(width, height)` or `box((x0, y0), (x1, y1))`, found {describe(v)}", v.span)
+
+    # statements ------------------------------------------------------------------
+    def _arcs(self) -> None:
+        seen = set()
+        for arc in self.x.arcs:
+            try:
+                a, b = self.resolve(arc.source, "job"), self.resolve(arc.target, "job")
+            except _Bad:
+                continue
+            if (a, b) in seen:
+                continue
+            seen.add((a, b))
+            self.model.precedence.append(ir.Arc(source=a, target=b))
+            self.smap[("precedence", a, b)] = _join(arc.source.span, arc.target.span) or arc.span
+
+    def _continuity(self) -> None:
+        for c in self.x.continuity:
+            try:
+                a, b = self.resolve(c.source, "job"), self.resolve(c.target, "job")
+                op = self.resolve(c.operation, "operation")
+            except _Bad:
+                continue
+            self.model.continuity.append(ir.Continuity(source=a, target=b, operation=op))
+            self.smap[("continuity", a, b, op)] = c.span
+
+    def _distances(self) -> None:
+        for dist in self.x.distances:
+            try:
+                a, b = self.resolve(dist.a, "point"), self.resolve(dist.b, "point")
+                value = self.quantity(DISTANCE)(dist.value)
+            except _Bad:
+                continue
+            self.model.distances.append(ir.DistanceOverride(a=a, b=b, distance=value, symmetric=dist.symmetric))
+            self.smap[("distance", a, b)] = dist.span
+
+    _STATE_ATTRIBUTES = {
+        "component": ("in_position", "broken", "at"),
+        "joint": ("joined", "progress"),
+        "robot": ("at", "energy", "down"),
+        "job": ("done",),
+    }
+
+    def _state(self) -> None:
+        state = self.model.state
+        seen: dict[tuple[str, str], Span] = {}
+        for item in self.x.state:
+            name = item.target.name
+            kinds = [k for k in ("component", "joint", "robot", "job") if name in self.symbols[k]]
+            if not kinds:
+                pool = [n for k in ("component", "joint", "robot", "job") for n in self.symbols[k]]
+                close = difflib.get_close_matches(name, pool, n=1)
+                self.error("E101", f"unknown name `{name}` in the state", item.target.span,
+                           help=f"did you mean `{close[0]}`?" if close else "the state describes components, joints, robots and jobs")
+                continue
+            kind = kinds[0]
+            self.used.add((kind, name))
+            allowed = self._STATE_ATTRIBUTES[kind]
+            attr = item.attribute
+            if attr not in allowed:
+                close = difflib.get_close_matches(attr, allowed, n=1)
+                self.error("E105", f"a {kind}'s state has no `{attr}`", item.attribute_span,
+                           help=f"did you mean `{close[0]}`?" if close else "attributes: " + ", ".join(allowed))
+                continue
+            if (name, attr) in seen:
+                self.error("E107", f"`{name}.{attr}` is set twice", item.span, notes=[f"first set at {seen[(name, attr)]}"])
+                continue
+            seen[(name, attr)] = item.span
+            self.smap[("state", name, attr)] = item.span
+            try:
+                if kind == "component":
+                    cs = state.components.setdefault(name, ir.ComponentState())
+                    if attr == "at":
+                        cs.location = self.location(item.value)
+                    else:
+                        setattr(cs, attr, self.boolean(item.value))
+                elif kind == "joint":
+                    js = state.joints.setdefault(name, ir.JointState())
+                    if attr == "joined":
+                        js.joined = self.boolean(item.value)
+                    else:
+                        js.progress = self.plain(item.value, low=0, high=1)
+                elif kind == "robot":
+                    rs = state.robots.setdefault(name, ir.RobotState())
+                    if attr == "at":
+                        rs.location = self.location(item.value)
+                    elif attr == "energy":
+                        rs.energy = self.quantity(ENERGY)(item.value)
+                    else:
+                        rs.available = not self.boolean(item.value)
+                elif self.boolean(item.value) and name not in state.jobs_done:
+                    state.jobs_done.append(name)
+            except _Bad:
+                continue
+        for job in self.model.jobs:  # a move starts wherever its component is now
+            current = state.components.get(job.component or "")
+            if job.kind == "move" and current is not None and current.location is not None:
+                job.start = current.location
+
+    def _unused(self) -> None:
+        m = self.model
+        if not m.complete:  # an error often removes the use of a name: no cascade of warnings
+            return
+        used_ops = {op.operation for plans in [j.plans for j in m.jobs] + [t.plans for t in m.templates] for p in plans for op in p.operations}
+        for op in m.operations:
+            if op.name not in used_ops and ("operation", op.name) not in self.suggested:
+                self.error("W001", f"operation `{op.name}` is never used by a plan", self.smap.get(("operation", op.name)),
+                           severity=Severity.WARNING)
+        for kind in ("point", "component", "joint", "template"):
+            for name, symbol in self.symbols[kind].items():
+                if (kind, name) not in self.used and (kind, name) not in self.suggested:
+                    what = {"point": "referenced", "component": "moved or joined", "joint": "affixed", "template": "used by a scenario"}[kind]
+                    self.error("W001", f"{kind} `{name}` is never {what}", symbol.span, severity=Severity.WARNING)
+
+
+def _a(kind: str) -> str:
+    """``a robot``, ``an operation``."""
+    return ("an " if kind[0] in "aeiou" else "a ") + kind
+
+
+def _join(a: Span | None, b: Span | None) -> Span | None:
+    if a is None or b is None or a.file != b.file:
+        return a
+    return Span(a.file, a.line, a.column, b.end_line, b.end_column)
+
+
+def lower(expanded: Expanded) -> tuple[ir.Model, list[Diagnostic]]:
+    lowerer = Lowerer(expanded)
+    model = lowerer.run()
+    return model, lowerer.diagnostics

@@ -1,0 +1,716 @@
+"""Text → syntax tree (spdl.lang.ast), with worded syntax errors and recovery.
+
+Lark (LALR, contextual lexer) does the parsing. On a syntax error we record a
+diagnostic, blank out the top-level statement that holds it (keeping every
+offset, line and column intact) and parse again, so one run reports the errors
+of every statement and the rest of the file still yields its declarations.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import gc
+import re
+from pathlib import Path
+
+from lark import Lark, Token, Tree
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from spdl.diagnostics import Diagnostic, Span
+from spdl.lang import ast
+
+MAX_ERRORS = 25
+MAX_DEPTH = 200
+
+#: Words a top-level statement starts with; used to resynchronise after an error.
+STATEMENT_KEYWORDS = (
+    "model", "include", "param", "operation", "point", "component", "joint", "robot",
+    "job", "template", "scenario", "precedence", "continuity", "distance", "state",
+    "for", "if",
+)
+RESERVED = frozenset(STATEMENT_KEYWORDS + ("unit", "can", "plan", "by", "on", "in", "else", "and", "or", "not", "true", "false"))
+
+_TERMINAL_WORDS = {
+    "NAME": "a name",
+    "NUMBER": "a number",
+    "STRING": "a string",
+    "UNIT": "a unit",
+    "DECL_KIND": "a declaration (`robot`, `job`, ...)",
+    "COMP_OP": "a comparison",
+    "ADD_OP": "`+` or `-`",
+    "MUL_OP": "`*`, `/` or `%`",
+    "RANGE_OP": "`..` or `..=`",
+    "$END": "end of file",
+}
+
+
+def grammar_path() -> Path:
+    """The grammar ships inside the package; in a source checkout it lives in grammar/."""
+    here = Path(__file__).resolve().parent
+    for candidate in (here.parent / "spd.lark", here.parent.parent / "grammar" / "spd.lark"):
+        if candidate.is_file():
+            return candidate
+    raise FileNotFoundError("spd.lark not found next to the package nor in grammar/")
+
+
+@functools.cache
+def _lark() -> Lark:
+    return Lark(
+        grammar_path().read_text(encoding="utf-8"),
+        parser="lalr",
+        lexer="contextual",
+        propagate_positions=True,
+        maybe_placeholders=True,
+    )
+
+
+def keywords() -> list[str]:
+    """Every keyword of the grammar (for highlighters, completion and tests)."""
+    words = set()
+    for terminal in _lark().terminals:
+        for value in re.findall(r"[A-Za-z_]+", terminal.pattern.value if terminal.pattern.type == "str" else ""):
+            words.add(value)
+    for terminal in _lark().terminals:
+        if terminal.name == "DECL_KIND":
+            words.update(re.findall(r"[a-z]+", terminal.pattern.value))
+    return sorted(words & RESERVED)
+
+
+def describe_terminal(name: str) -> str:
+    if name in _TERMINAL_WORDS:
+        return _TERMINAL_WORDS[name]
+    try:
+        pattern = _lark().get_terminal(name).pattern
+    except KeyError:
+        return name.lower()
+    if pattern.type == "str":
+        return f"`{pattern.value}`"
+    return name.lower()
+
+
+#: terminals that can start an expression, said together as "a value"
+_VALUE_START = {"NUMBER", "STRING", "NAME", "LPAR", "LSQB", "LBRACE", "MINUS", "NOT", "TRUE", "FALSE"}
+#: terminals that continue an expression, said together as "an operator"
+_OPERATORS = {"ADD_OP", "MUL_OP", "COMP_OP", "CIRCUMFLEX", "AND", "OR"}
+
+
+def describe_expected(names: set[str]) -> str:
+    names = set(names)
+    collapsed = []
+    if {"NUMBER", "NAME", "STRING"} <= names:
+        names -= _VALUE_START
+        collapsed.append("a value")
+    if "ADD_OP" in names:
+        names -= _OPERATORS
+        collapsed.append("an operator")
+    words = sorted({describe_terminal(n) for n in names}, key=lambda w: (not w.startswith("`"), w)) + collapsed
+    statement_words = [w for w in words if w.strip("`") in STATEMENT_KEYWORDS]
+    if len(statement_words) > 4:
+        declaration = describe_terminal("DECL_KIND")
+        words = [w for w in words if w not in statement_words and w != declaration] + ["a statement"]
+    if len(words) > 7:
+        words = words[:6] + ["..."]
+    if len(words) == 1:
+        return words[0]
+    return ", ".join(words[:-1]) + " or " + words[-1]
+
+
+# ---------------------------------------------------------------- scanning
+
+
+class _Scan:
+    """A light pass over the raw text: statement boundaries, nesting, bad comments."""
+
+    def __init__(self, text: str):
+        self.text = text
+        self.statements: list[tuple[int, int]] = []
+        self.max_nesting = 0
+        self.nesting_at = 0
+        self.unterminated: tuple[int, str] | None = None
+        #: (position of the unclosed `{`, position of the keyword that shows it unclosed)
+        self.unclosed: list[tuple[int, int]] = []
+        #: position of the `{` still open at the end of the text
+        self.open_at_end: int | None = None
+        self._run()
+
+    def _run(self) -> None:
+        text, n = self.text, len(self.text)
+        i, depth, nesting, start, open_brace = 0, 0, 0, None, 0
+        line_start = True
+        keyword_re = re.compile(r"({})\b".format("|".join(STATEMENT_KEYWORDS)))
+        # statements nest in `for` and `if` bodies; `distance = ...` is a unit setting or a property
+        nesting_re = re.compile(r"(for|if)\b")
+        property_re = re.compile(r"distance\s*=")
+        while i < n:
+            c = text[i]
+            if c == "\n":
+                line_start = True
+                i += 1
+                continue
+            if c in " \t\r\f":
+                i += 1
+                continue
+            if text.startswith("//", i):
+                j = text.find("\n", i)
+                i = n if j < 0 else j
+                continue
+            if text.startswith("/*", i):
+                j = text.find("*/", i + 2)
+                if j < 0:
+                    self.unterminated = (i, "comment")
+                    break
+                i = j + 2
+                continue
+            at_line_start, line_start = line_start, False
+            if (at_line_start and depth > 0 and keyword_re.match(text, i) and _column(text, i) == 1
+                    and not nesting_re.match(text, start) and not property_re.match(text, i)):
+                # a statement keyword at column 1 inside a block: a `}` is missing
+                self.statements.append((start, i))
+                self.unclosed.append((open_brace, i))
+                start, depth = None, 0
+            if start is None:
+                start = i
+            if c == '"':
+                m = re.compile(r'"([^"\\\n]|\\.)*"').match(text, i)
+                if not m:
+                    self.unterminated = (i, "string")
+                    j = text.find("\n", i)
+                    i = n if j < 0 else j
+                    continue
+                i = m.end()
+                continue
+            if c in "([{":
+                nesting += 1
+                if nesting > self.max_nesting:
+                    self.max_nesting, self.nesting_at = nesting, i
+            elif c in ")]}":
+                nesting = max(0, nesting - 1)
+            if c == "{":
+                if depth == 0:
+                    open_brace = i
+                depth += 1
+            elif c == "}":
+                depth = max(0, depth - 1)
+                if depth == 0:
+                    self.statements.append((start, i + 1))
+                    start = None
+            elif c == ";" and depth == 0:
+                self.statements.append((start, i + 1))
+                start = None
+            i += 1
+        if start is not None:
+            self.statements.append((start, n))
+        if depth > 0:
+            self.open_at_end = open_brace
+
+    def statement_at(self, pos: int) -> tuple[int, int] | None:
+        for s, e in self.statements:
+            if s <= pos < e:
+                return s, e
+        for s, e in self.statements:  # error just past a statement: the next one
+            if s >= pos:
+                return s, e
+        return self.statements[-1] if self.statements else None
+
+
+def _column(text: str, pos: int) -> int:
+    return pos - (text.rfind("\n", 0, pos) + 1) + 1
+
+
+def _line_col(text: str, pos: int) -> tuple[int, int]:
+    return text.count("\n", 0, pos) + 1, _column(text, pos)
+
+
+def _span_at(text: str, file: str, start: int, end: int) -> Span:
+    line, col = _line_col(text, start)
+    end_line, end_col = _line_col(text, max(end, start + 1)) if end > start else (line, col + 1)
+    return Span(file, line, col, end_line, end_col)
+
+
+def _mask(text: str, start: int, end: int) -> str:
+    blanked = "".join(ch if ch == "\n" else " " for ch in text[start:end])
+    return text[:start] + blanked + text[end:]
+
+
+# ---------------------------------------------------------------- parsing
+
+
+@contextlib.contextmanager
+def gc_paused():
+    """Pause the cyclic garbage collector while building trees.
+
+    Parsing allocates many small objects that all stay alive; the collector's
+    full passes over that growing heap made parsing grow faster than linearly.
+    """
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]]:
+    """Parse ``text``; return the tree of what parsed and the syntax diagnostics."""
+    with gc_paused():
+        return _parse(text, file)
+
+
+def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]]:
+    """Parse ``text``; return the tree of what parsed and the syntax diagnostics."""
+    diagnostics: list[Diagnostic] = []
+    comments: list[ast.Comment] = []
+    scan = _Scan(text)
+    work = text
+    if scan.unterminated:
+        pos, what = scan.unterminated
+        diagnostics.append(
+            Diagnostic(
+                "E003",
+                f"unterminated {what}",
+                _span_at(text, file, pos, pos + (2 if what == "comment" else 1)),
+                help="close it with `*/`" if what == "comment" else 'close the string with `"` on the same line',
+            )
+        )
+        if what == "comment":
+            work = _mask(work, pos, len(text))
+        else:
+            end = text.find("\n", pos)
+            end = len(text) if end < 0 else end
+            region = scan.statement_at(pos) or (pos, end)
+            work = _mask(work, min(region[0], pos), max(region[1], end))
+        scan = _Scan(work)
+    if scan.max_nesting > 64:
+        diagnostics.append(
+            Diagnostic(
+                "E004",
+                f"brackets nest {scan.max_nesting} levels deep; the limit is 64",
+                _span_at(text, file, scan.nesting_at, scan.nesting_at + 1),
+                help="split the expression with `param` declarations",
+            )
+        )
+        region = scan.statement_at(scan.nesting_at) or (0, len(work))
+        work = _mask(work, *region)
+
+    if scan.unclosed and _parses(work, file):
+        scan.unclosed.clear()  # a keyword in column 1, but nothing is missing
+    for brace, keyword in scan.unclosed:
+        diagnostics.append(
+            Diagnostic(
+                "E001",
+                "this `{` is never closed",
+                _span_at(text, file, brace, brace + 1),
+                notes=[f"the next statement starts at line {_line_col(text, keyword)[0]}"],
+                help="add `}` at the end of the block",
+            )
+        )
+        region = next(((s, e) for s, e in scan.statements if e == keyword), None)
+        if region:
+            work = _mask(work, *region)
+
+    tree = None
+    #: missing `;` the parser supplied to go on (by position, kept across re-parses)
+    inserted: dict[int, Diagnostic] = {}
+    for _ in range(MAX_ERRORS + 1):
+        comments.clear()
+        try:
+            tree = _parse_collecting(work, comments, _semicolon_inserter(work, file, inserted))
+            break
+        except UnexpectedInput as error:
+            diag, pos = _syntax_diagnostic(work, file, error)
+            diagnostics.append(diag)
+            if len(diagnostics) >= MAX_ERRORS:
+                diagnostics.append(Diagnostic("E001", f"too many syntax errors; stopped after {MAX_ERRORS}", diag.span))
+                break
+            rescan = _Scan(work)
+            region = rescan.statement_at(pos)
+            if region is None or not work[region[0] : region[1]].strip():
+                break
+            work = _mask(work, *region)
+    diagnostics.extend(inserted.values())
+    builder = _Builder(file, diagnostics)
+    statements = builder.statements(tree) if tree is not None else []
+    diagnostics.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
+    return ast.File(file, statements, [c for c in comments], text), diagnostics
+
+
+def _parses(text: str, file: str) -> bool:
+    try:
+        _lark().parse(text, on_error=_semicolon_inserter(text, file, {}))
+    except UnexpectedInput:
+        return False
+    return True
+
+
+def _parse_collecting(text: str, comments: list[ast.Comment], on_error=None) -> Tree:
+    tree = _lark().parse(text, on_error=on_error)
+    # comments are ignored by the grammar; collect them with a cheap regex pass that
+    # understands strings (so "//" inside a string is not a comment)
+    comments.extend(_find_comments(text))
+    return tree
+
+
+_COMMENT_RE = re.compile(r'"([^"\\\n]|\\.)*"|//[^\n]*|/\*(.|\n)*?\*/')
+
+
+def _code_end(text: str, pos: int) -> int:
+    """Where the code before ``pos`` ends: after its last token, before blanks and comments."""
+    comments = {m.end(): m.start() for m in _COMMENT_RE.finditer(text, 0, pos) if m.group(0).startswith("/")}
+    end = len(text[:pos].rstrip())
+    while end in comments:
+        end = len(text[: comments[end]].rstrip())
+    return end
+
+
+def _find_comments(text: str) -> list[ast.Comment]:
+    found = []
+    for m in _COMMENT_RE.finditer(text):
+        if m.group(0).startswith("/"):
+            found.append(ast.Comment(m.group(0), _span_at(text, "", m.start(), m.end())))
+    return found
+
+
+@functools.cache
+def _keyword_terminals() -> dict[str, str]:
+    """Keyword → the terminal that lexes it (`job` → DECL_KIND, `for` → FOR)."""
+    table = {}
+    for terminal in _lark().terminals:
+        if terminal.name == "DECL_KIND":
+            table.update({w: terminal.name for w in re.findall(r"[a-z]+", terminal.pattern.value)})
+        elif terminal.pattern.type == "str" and terminal.pattern.value in RESERVED:
+            table[terminal.pattern.value] = terminal.name
+    return table
+
+
+def _semicolon_inserter(text: str, file: str, inserted: dict[int, Diagnostic]):
+    """Recovery for the most common slip, a statement without its `;` before a new
+    line or a `}`: report it, supply the `;` and parse on, so the statement is kept."""
+
+    def on_error(error: UnexpectedInput) -> bool:
+        if not isinstance(error, UnexpectedToken):
+            return False
+        parser, token = error.interactive_parser, error.token
+        at_end = token.type == "$END"
+        pos = len(text) if at_end else token.start_pos
+        prev = _code_end(text, pos)
+        if prev == 0 or not (at_end or text.count("\n", prev, pos) or token.value == "}") or "SEMICOLON" not in parser.accepts():
+            return False
+        line, col = _line_col(text, prev)
+        semicolon = Token("SEMICOLON", ";", start_pos=prev, line=line, column=col, end_line=line, end_column=col + 1, end_pos=prev + 1)
+        if token.type == "NAME" and token.value in _keyword_terminals():
+            # the contextual lexer read the keyword that follows as a plain name
+            token = Token.new_borrow_pos(_keyword_terminals()[token.value], token.value, token)
+        trial = parser.copy()
+        trial.feed_token(semicolon)
+        if token.type not in trial.accepts():
+            return False
+        parser.feed_token(semicolon)
+        if at_end:
+            found = "the end of the file"
+        else:
+            parser.feed_token(token)
+            found = f"`{token.value}`" + (" on the next line" if text.count("\n", prev, pos) else "")
+        inserted.setdefault(prev, Diagnostic("E001", "expected `;`", _span_after(text, file, prev),
+                                             notes=[f"found {found}"], help="end the statement with `;`"))
+        return True
+
+    return on_error
+
+
+def _syntax_diagnostic(text: str, file: str, error: UnexpectedInput) -> tuple[Diagnostic, int]:
+    if isinstance(error, UnexpectedCharacters):
+        pos = error.pos_in_stream
+        char = text[pos]
+        if char == '"':
+            return Diagnostic("E003", "unterminated string", _span_at(text, file, pos, pos + 1), help='close the string with `"` on the same line'), pos
+        return (
+            Diagnostic(
+                "E002",
+                f"invalid character `{char}`" if char.isprintable() else f"invalid character U+{ord(char):04X}",
+                _span_at(text, file, pos, pos + 1),
+            ),
+            pos,
+        )
+    if isinstance(error, UnexpectedEOF) or (
+        isinstance(error, UnexpectedToken) and error.token.type == "$END"
+    ):
+        expected = set(getattr(error, "accepts", None) or getattr(error, "expected", ()) or ())
+        pos = _code_end(text, len(text))
+        open_at = _Scan(text).open_at_end
+        return (
+            Diagnostic(
+                "E001",
+                "unexpected end of file" + (f"; expected {describe_expected(expected)}" if expected else ""),
+                _span_at(text, file, max(0, pos - 1), pos),
+                notes=[f"the `{{` at line {_line_col(text, open_at)[0]} is never closed"] if open_at is not None else [],
+            ),
+            max(0, pos - 1),
+        )
+    assert isinstance(error, UnexpectedToken)
+    token = error.token
+    expected = set(error.accepts or error.expected)
+    pos = token.start_pos
+    found = f"`{token.value}`"
+    span = _span_at(text, file, pos, token.end_pos)
+    if token.value in RESERVED and "NAME" in expected:
+        return (
+            Diagnostic(
+                "E103",
+                f"`{token.value}` is a reserved word and cannot be used as a name",
+                span,
+                help=f"rename it, e.g. `{token.value}_1`",
+            ),
+            pos,
+        )
+    prev = _code_end(text, pos)
+    if "SEMICOLON" in expected and prev > 0 and (text.count("\n", prev, pos) > 0 or token.value == "}"):
+        return (
+            Diagnostic(
+                "E001",
+                "expected `;`",
+                _span_after(text, file, prev),
+                notes=[f"found {found}" + (" on the next line" if text.count("\n", prev, pos) else "")],
+                help="end the statement with `;`",
+            ),
+            pos,
+        )
+    return (
+        Diagnostic("E001", f"unexpected {found}; expected {describe_expected(expected)}", span),
+        pos,
+    )
+
+
+def _span_after(text: str, file: str, pos: int) -> Span:
+    line, col = _line_col(text, pos)
+    return Span(file, line, col, line, col + 1)
+
+
+# ---------------------------------------------------------------- tree → AST
+
+
+class _TooDeep(Exception):
+    def __init__(self, span: Span):
+        self.span = span
+
+
+_BINARY_RULES = {"sum", "product", "comparison"}
+
+
+class _Builder:
+    def __init__(self, file: str, diagnostics: list[Diagnostic]):
+        self.file = file
+        self.diagnostics = diagnostics
+
+    def declared(self, tok: Token) -> str:
+        """A name being declared; reserved words are refused here (the contextual lexer lets them through)."""
+        name = str(tok)
+        if name in RESERVED:
+            self.diagnostics.append(
+                Diagnostic(
+                    "E103",
+                    f"`{name}` is a reserved word and cannot be used as a name",
+                    self.span(tok),
+                    help=f"rename it, e.g. `{name}_1`",
+                )
+            )
+        return name
+
+    def span(self, node: Tree | Token) -> Span:
+        if isinstance(node, Token):
+            return Span(self.file, node.line, node.column, node.end_line, node.end_column)
+        meta = node.meta
+        if getattr(meta, "empty", True):
+            return Span(self.file, 1, 1, 1, 1)
+        return Span(self.file, meta.line, meta.column, meta.end_line, meta.end_column)
+
+    def join(self, a: Span, b: Span) -> Span:
+        return Span(self.file, a.line, a.column, b.end_line, b.end_column)
+
+    # statements ---------------------------------------------------------
+    def statements(self, tree: Tree) -> list[ast.Stmt]:
+        out = []
+        for child in tree.children:
+            try:
+                out.append(self.stmt(child, 0))
+            except _TooDeep as deep:
+                self.diagnostics.append(
+                    Diagnostic(
+                        "E004",
+                        f"this nests more than {MAX_DEPTH} levels deep",
+                        deep.span,
+                        help="split the expression with `param` declarations",
+                    )
+                )
+        return out
+
+    def stmt(self, t: Tree, depth: int) -> ast.Stmt:
+        if depth > MAX_DEPTH:
+            raise _TooDeep(self.span(t))
+        kind = t.data
+        c = t.children
+        sp = self.span(t)
+        if kind == "model_decl":
+            name_tok, body = c
+            return ast.ModelDecl(
+                str(name_tok) if name_tok else None,
+                self.items(body, depth),
+                sp,
+                self.span(name_tok) if name_tok else None,
+            )
+        if kind == "include":
+            tok = c[0]
+            return ast.Include(_unquote(tok), sp, self.span(tok))
+        if kind == "param":
+            return ast.Param(self.declared(c[0]), self.expr(c[1], depth), sp, self.span(c[0]))
+        if kind == "operation_decl":
+            return ast.OperationDecl([(self.declared(tok), self.span(tok)) for tok in c], sp)
+        if kind == "decl":
+            kind_tok, ref, body = c
+            items = self.items(body, depth)
+            self.declared(ref.children[0])
+            return ast.Decl(str(kind_tok), self.ref(ref, depth), items, sp, has_body=body.data != "empty_body")
+        if kind == "precedence":
+            chains = []
+            for chain in c:
+                groups = []
+                for g in chain.children:
+                    if g.data == "ref_list":
+                        groups.append(ast.ListExpr([self.ref(r, depth) for r in g.children if r is not None], self.span(g)))
+                    else:
+                        groups.append(self.ref(g, depth))
+                chains.append(groups)
+            return ast.Precedence(chains, sp)
+        if kind == "continuity":
+            return ast.Continuity(self.ref(c[0], depth), self.ref(c[1], depth), self.ref(c[2], depth), sp)
+        if kind == "distance":
+            return ast.Distance(self.ref(c[0], depth), self.ref(c[2], depth), str(c[1]) == "<->", self.expr(c[3], depth), sp)
+        if kind == "state":
+            items = []
+            for it in c:
+                ref, attr, value = it.children
+                items.append(ast.StateItem(self.ref(ref, depth), str(attr), self.expr(value, depth), self.span(it), self.span(attr)))
+            return ast.State(items, sp)
+        if kind == "for_stmt":
+            var, iterable, *body = c
+            if isinstance(iterable, Tree) and iterable.data == "range":
+                start, op, end = iterable.children
+                it = ast.Range(self.expr(start, depth), self.expr(end, depth), str(op) == "..=", self.span(iterable))
+            else:
+                it = self.expr(iterable, depth)
+            return ast.For(self.declared(var), it, [self.stmt(s, depth + 1) for s in body], sp, self.span(var))
+        if kind == "if_stmt":
+            cond, *rest = c
+            is_else = rest and isinstance(rest[-1], Tree) and rest[-1].data in ("else_if", "else_block")
+            else_clause = rest[-1] if is_else else None
+            if rest and rest[-1] is None:
+                rest = rest[:-1]
+            body = [s for s in rest if s is not else_clause]
+            otherwise, else_if = None, False
+            if else_clause is not None:
+                inner = else_clause.children
+                else_if = else_clause.data == "else_if"
+                otherwise = [self.stmt(s, depth + 1) for s in inner]
+            return ast.If(self.expr(cond, depth), [self.stmt(s, depth + 1) for s in body], otherwise, sp, else_if)
+        raise AssertionError(f"unhandled statement {kind}")
+
+    def items(self, body: Tree, depth: int) -> list[ast.Item]:
+        if body.data == "empty_body":
+            return []
+        children = body.children if body.data in ("decl_body", "model_body") else [body]
+        return [self.item(it, depth) for it in children]
+
+    def item(self, t: Tree, depth: int) -> ast.Item:
+        c = t.children
+        sp = self.span(t)
+        if t.data == "property":
+            key_tree, value = c
+            key_tok = key_tree.children[0]
+            return ast.Property(str(key_tok), self.expr(value, depth), sp, self.span(key_tok))
+        if t.data == "unit_setting":
+            dim, unit = c
+            return ast.UnitSetting(str(dim), str(unit), sp, self.span(dim), self.span(unit))
+        if t.data == "ability":
+            ref, *values = c
+            return ast.Ability(self.ref(ref, depth), [self.expr(v, depth) for v in values], sp)
+        if t.data == "plan":
+            name, *ops = c
+            plan_ops = []
+            for op in ops:
+                if op is None:
+                    continue
+                ref, by = op.children
+                plan_ops.append(ast.PlanOp(self.ref(ref, depth), self.expr(by, depth) if by is not None else None, self.span(op)))
+            return ast.Plan(self.declared(name) if name else None, plan_ops, sp, self.span(name) if name else None)
+        raise AssertionError(f"unhandled item {t.data}")
+
+    # expressions --------------------------------------------------------
+    def ref(self, t: Tree, depth: int) -> ast.Ref:
+        name, *indices = t.children
+        return ast.Ref(str(name), [self.expr(i, depth + 1) for i in indices], self.span(t), self.span(name))
+
+    def expr(self, t: Tree | Token, depth: int) -> ast.Expr:
+        if depth > MAX_DEPTH:
+            raise _TooDeep(self.span(t))
+        d = depth + 1
+        if isinstance(t, Token):  # inlined single tokens do not occur, but be safe
+            return ast.Number(str(t), self.span(t)) if t.type == "NUMBER" else ast.Ref(str(t), [], self.span(t), self.span(t))
+        kind, c, sp = t.data, t.children, self.span(t)
+        if kind == "number":
+            return ast.Number(str(c[0]), sp)
+        if kind == "string":
+            return ast.String(_unquote(c[0]), sp)
+        if kind == "true":
+            return ast.Bool(True, sp)
+        if kind == "false":
+            return ast.Bool(False, sp)
+        if kind == "ref":
+            return self.ref(t, depth)
+        if kind == "call":
+            name, *args = c
+            return ast.Call(str(name), [self.expr(a, d) for a in args if a is not None], sp, self.span(name))
+        if kind == "list":
+            return ast.ListExpr([self.expr(a, d) for a in c if a is not None], sp)
+        if kind == "tuple":
+            return ast.TupleExpr([self.expr(a, d) for a in c if a is not None], sp)
+        if kind == "table":
+            entries = []
+            for e in c:
+                if e is not None:
+                    entries.append((self.expr(e.children[0], d), self.expr(e.children[1], d)))
+            return ast.Table(entries, sp)
+        if kind == "with_unit":
+            inner, unit = c
+            return ast.WithUnit(self.expr(inner, d), str(unit), sp, self.span(unit))
+        if kind == "neg":
+            return ast.UnaryOp("-", self.expr(c[0], d), sp)
+        if kind == "not_op":
+            return ast.UnaryOp("not", self.expr(c[0], d), sp)
+        if kind == "power":
+            return ast.BinOp("^", self.expr(c[0], d), self.expr(c[1], d), sp)
+        if kind in ("and_expr", "or_expr"):
+            op = "and" if kind == "and_expr" else "or"
+            return self._fold(op, [self.expr(x, d) for x in c], depth)
+        if kind in _BINARY_RULES:
+            if len(c) > MAX_DEPTH:
+                raise _TooDeep(sp)
+            left = self.expr(c[0], d)
+            for i in range(1, len(c), 2):
+                right = self.expr(c[i + 1], d)
+                left = ast.BinOp(str(c[i]), left, right, self.join(left.span, right.span))
+            return left
+        raise AssertionError(f"unhandled expression {kind}")
+
+    def _fold(self, op: str, operands: list[ast.Expr], depth: int) -> ast.Expr:
+        if len(operands) > MAX_DEPTH:
+            raise _TooDeep(operands[0].span)
+        left = operands[0]
+        for right in operands[1:]:
+            left = ast.BinOp(op, left, right, self.join(left.span, right.span))
+        return left
+
+
+def _unquote(tok: Token) -> str:
+    body = str(tok)[1:-1]
+    return re.sub(r"\\(.)", lambda m: {"n": "\n", "t": "\t"}.get(m.group(1), m.group(1)), body)
