@@ -10,9 +10,10 @@ from __future__ import annotations
 
 import difflib
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 
+from spdl import distributions
 from spdl.diagnostics import Span
 from spdl.lang import ast
 from spdl.lang.units import NONE, UNIT_ALIASES, Dim, UnitError, UnitSystem, dimension_name
@@ -102,11 +103,8 @@ class Failed:
 
 Value = Q | Str | BoolV | NameRef | ListV | TupleV | TableV | CallV | Failed
 
-#: calls interpreted by properties rather than computed
-CONSTRUCTORS = {
-    "normal": 2,
-    "uniform": 2,
-    "triangular": 3,
+#: calls interpreted by properties rather than computed, besides the registered distributions
+_PROPERTY_CALLS: dict[str, int | tuple[int, ...]] = {
     "minor": 2,
     "major": 1,
     "energy": 1,
@@ -125,7 +123,45 @@ _MATH1: dict[str, Callable[[float], float]] = {
     "tan": math.tan,
 }
 
-FUNCTIONS = sorted(set(CONSTRUCTORS) | set(_MATH1) | {"abs", "min", "max", "atan2", "len"})
+
+class _Constructors(Mapping[str, int | tuple[int, ...]]):
+    """Call name → arity: the distributions of :mod:`spdl.distributions`, then ``_PROPERTY_CALLS``.
+    A view, so a distribution registered after this import is known too."""
+
+    def _all(self) -> dict[str, int | tuple[int, ...]]:
+        return {name: cls.arity() for name, cls in distributions.calls().items()} | _PROPERTY_CALLS
+
+    def __getitem__(self, name: str) -> int | tuple[int, ...]:
+        return self._all()[name]
+
+    def __contains__(self, name: object) -> bool:
+        return name in _PROPERTY_CALLS or name in distributions.calls()
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+
+class _Functions(Sequence[str]):
+    """Every function name, sorted; a view for the same reason as :class:`_Constructors`."""
+
+    def _all(self) -> list[str]:
+        return sorted(set(CONSTRUCTORS) | set(_MATH1) | {"abs", "min", "max", "atan2", "len"})
+
+    def __getitem__(self, i):  # type: ignore[override]
+        return self._all()[i]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+
+CONSTRUCTORS = _Constructors()
+FUNCTIONS = _Functions()
 CONSTANTS = {"pi": math.pi}
 
 
@@ -424,8 +460,10 @@ def _apply_unit(v: Value, factor: float, dim: Dim, span: Span) -> Value:
         if v.dim is not None:
             raise EvalError("E201", f"this already has a unit ({dimension_name(v.dim)})", span)
         return Q(v.value * factor, dim, span)
-    if isinstance(v, CallV) and v.func in ("normal", "uniform", "triangular"):
-        return CallV(v.func, tuple(_apply_unit(a, factor, dim, a.span) if _is_plain(a) else a for a in v.args), span)
+    if isinstance(v, CallV) and (cls := distributions.calls().get(v.func)) is not None:
+        times = [p.dim == distributions.TIME for p in cls.params]  # a probability stays plain
+        return CallV(v.func, tuple(_apply_unit(a, factor, dim, a.span) if _is_plain(a) and i < len(times) and times[i] else a
+                                   for i, a in enumerate(v.args)), span)
     if isinstance(v, TableV):
         return TableV(tuple((_apply_unit(k, factor, dim, k.span) if _is_plain(k) else k, p) for k, p in v.entries), span)
     if isinstance(v, TupleV | ListV):

@@ -13,9 +13,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from spdl import ir
+from spdl import distributions, ir
 from spdl.diagnostics import Diagnostic, Severity, Span
-from spdl.distributions import Constant, Discrete, Normal, Triangular, Uniform
+from spdl.distributions import Constant, Discrete, DistributionError
 from spdl.lang.evaluate import BoolV, CallV, Failed, ListV, NameRef, Q, Str, TableV, TupleV, Value, describe
 from spdl.lang.expand import Expanded, FlatAbility, FlatDecl, FlatPlan, FlatProperty
 from spdl.lang.units import DISTANCE, ENERGY, ENERGY_PER_DISTANCE, MASS, SPEED, TIME, Dim, dimension_name
@@ -275,41 +275,29 @@ class Lowerer:
         return chosen
 
     def distribution(self, v: Value):
+        """A duration: a time, a registered distribution's call, or a table (:mod:`spdl.distributions` checks them)."""
         time = self.quantity(TIME)
         if isinstance(v, Q):
             return Constant(value=time(v))
-        if isinstance(v, CallV) and v.func in ("normal", "uniform", "triangular"):
-            args = [self.quantity(TIME, nonnegative=False)(a) for a in v.args]
-            if v.func == "normal":
-                mu, sigma = args
-                if sigma < 0:
-                    raise self.bad("E301", f"the standard deviation of a normal distribution must not be negative, found {sigma:g}", v.args[1].span)
-                if mu < 0:
-                    raise self.bad("E301", f"a duration's mean must not be negative, found {mu:g}", v.args[0].span)
-                return Normal(mean=mu, std=sigma)
-            if any(a < 0 for a in args):
-                raise self.bad("E301", "a duration must not be negative", v.span)
-            if v.func == "uniform":
-                low, high = args
-                if low > high:
-                    raise self.bad("E301", f"uniform(a, b) needs a <= b, found {low:g} > {high:g}", v.span)
-                return Uniform(low=low, high=high)
-            low, mode, high = args
-            if not low <= mode <= high:
-                raise self.bad("E301", f"triangular(a, mode, b) needs a <= mode <= b, found {low:g}, {mode:g}, {high:g}", v.span)
-            return Triangular(low=low, mode=mode, high=high)
-        if isinstance(v, TableV):
-            if not v.entries:
-                raise self.bad("E301", "a discrete table needs at least one entry", v.span)
-            values = [time(k) for k, _ in v.entries]
-            probabilities = [self.probability(p) for _, p in v.entries]
-            total = sum(probabilities)
-            if abs(total - 1.0) > 1e-9:
-                raise self.bad("E303", f"the probabilities of this table sum to {total:g}, not 1", v.span,
-                               notes=[" + ".join(f"{p:g}" for p in probabilities) + f" = {total:g}"],
-                               help="adjust them so they add up to 1")
-            return Discrete(values=values, probabilities=probabilities)
-        raise self.bad("E108", f"expected a duration or a distribution (`normal`, `uniform`, `triangular`, `{{value: probability}}`), found {describe(v)}", v.span)
+        calls = distributions.calls()
+        try:
+            if isinstance(v, CallV) and v.func in calls:
+                cls = calls[v.func]
+                return cls.from_args([self._distribution_arg(p.dim, a) for p, a in zip(cls.params, v.args, strict=False)])
+            if isinstance(v, TableV):
+                return Discrete.from_table([time(k) for k, _ in v.entries], [self.probability(p) for _, p in v.entries])
+        except DistributionError as e:
+            span = v.args[e.arg].span if isinstance(v, CallV) and e.arg is not None else v.span
+            raise self.bad(e.code, e.message, span, notes=e.notes, help=e.help) from None
+        spelled = ", ".join(f"`{name}`" for name in calls)
+        raise self.bad("E108", f"expected a duration or a distribution ({spelled}, `{{value: probability}}`), found {describe(v)}", v.span)
+
+    def _distribution_arg(self, dim: str, a: Value) -> float:
+        if dim == distributions.TIME:
+            return self.quantity(TIME, nonnegative=False)(a)
+        if dim == distributions.PROBABILITY:
+            return self.probability(a)
+        return self.plain(a)
 
     # settings ------------------------------------------------------------------
     def _settings(self) -> None:
