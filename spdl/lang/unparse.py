@@ -19,7 +19,7 @@ import re
 
 from spdl import ir
 from spdl.diagnostics import Span
-from spdl.distributions import Constant, Discrete, Normal, Triangular, Uniform
+from spdl.distributions import BaseDistribution, Call
 from spdl.lang import ast
 from spdl.lang.evaluate import CONSTANTS
 from spdl.lang.format import format_file
@@ -121,18 +121,16 @@ class _Builder:
     def call(self, func: str, *args: ast.Expr) -> ast.Call:
         return ast.Call(func, list(args), self.sp(), self.sp())
 
-    def distribution(self, d) -> ast.Expr:
-        if isinstance(d, Constant):
-            return self.number(d.value)
-        if isinstance(d, Normal):
-            return self.call("normal", self.number(d.mean_), self.number(d.std))
-        if isinstance(d, Uniform):
-            return self.call("uniform", self.number(d.low), self.number(d.high))
-        if isinstance(d, Triangular):
-            return self.call("triangular", self.number(d.low), self.number(d.mode), self.number(d.high))
-        if isinstance(d, Discrete):
-            return ast.Table([(self.number(v), self.number(p)) for v, p in zip(d.values, d.probabilities, strict=True)], self.sp())
-        raise TypeError(f"unknown distribution {d!r}")
+    def distribution(self, d: BaseDistribution) -> ast.Expr:
+        """The distribution's own spelling (:meth:`~spdl.distributions.BaseDistribution.spelling`) as a tree."""
+        if not isinstance(d, BaseDistribution):
+            raise TypeError(f"unknown distribution {d!r}")
+        spelt = d.spelling()
+        if isinstance(spelt, Call):
+            return self.call(spelt.func, *(self.number(a) for a in spelt.args))
+        if isinstance(spelt, tuple):
+            return ast.Table([(self.number(v), self.number(p)) for v, p in spelt], self.sp())
+        return self.number(spelt)
 
     def robots(self, names: list[str]) -> ast.Expr:
         if len(names) == 1:

@@ -9,11 +9,12 @@ instances and shows the first; ``strut[3]`` with a literal index shows that one.
 from __future__ import annotations
 
 import re
+from collections.abc import Iterator, Mapping
 
 from lsprotocol import types
 
-from spdl import ir
-from spdl.distributions import Constant, Discrete, Normal, Triangular, Uniform
+from spdl import distributions, ir
+from spdl.distributions import BaseDistribution, Call
 from spdl.lang import ast
 from spdl.lang.evaluate import CONSTANTS, CONSTRUCTORS, Env, EvalError, Evaluator, ListV, NameRef, Q, Str, TupleV
 from spdl.lsp.index import (
@@ -31,10 +32,8 @@ from spdl.lsp.project import Analysis
 
 MAX_INSTANCES = 8
 
-FUNCTION_DOCS = {
-    "normal": "`normal(mean, std)`: a normally distributed duration (clipped at zero)",
-    "uniform": "`uniform(low, high)`: a uniformly distributed duration",
-    "triangular": "`triangular(low, mode, high)`: a triangular distribution",
+#: the hover text of each function besides the distributions (their classes carry their own)
+_OTHER_DOCS = {
     "minor": "`minor(p, delay)`: with probability `p` the operation is delayed by `delay`",
     "major": "`major(p)`: with probability `p` the operation fails and restarts",
     "energy": "`energy(e)`: the energy the operation uses each time it runs",
@@ -46,6 +45,26 @@ FUNCTION_DOCS = {
     "abs": "`abs(x)`", "min": "`min(a, b, ...)` or `min(list)`", "max": "`max(a, b, ...)` or `max(list)`",
     "atan2": "`atan2(y, x)`: the angle of a point, in radians", "len": "`len(list)`: the number of items",
 }
+
+
+class _FunctionDocs(Mapping[str, str]):
+    """Function name → hover text: the registered distributions' (:mod:`spdl.distributions`), then the others.
+    A view, so a distribution registered after this import shows too."""
+
+    def _all(self) -> dict[str, str]:
+        return {name: cls.hover() for name, cls in distributions.calls().items()} | _OTHER_DOCS
+
+    def __getitem__(self, name: str) -> str:
+        return self._all()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
+
+
+FUNCTION_DOCS = _FunctionDocs()
 
 
 def _n(x: float | None) -> str:
@@ -69,18 +88,15 @@ class _Render:
         return f"`{loc.point}` {coords}" if loc.point else coords
 
     def dist(self, d) -> str:
-        t = self.t
-        if isinstance(d, Constant):
-            return f"{_n(d.value)} {t}"
-        if isinstance(d, Normal):
-            return f"normal({_n(d.mean_)}, {_n(d.std)}) {t}"
-        if isinstance(d, Uniform):
-            return f"uniform({_n(d.low)}, {_n(d.high)}) {t}"
-        if isinstance(d, Triangular):
-            return f"triangular({_n(d.low)}, {_n(d.mode)}, {_n(d.high)}) {t}"
-        if isinstance(d, Discrete):
-            return "{" + ", ".join(f"{_n(v)}: {_n(p)}" for v, p in zip(d.values, d.probabilities, strict=False)) + "} " + t
-        return str(d)
+        """The distribution as ``.spd`` spells it (:meth:`~spdl.distributions.BaseDistribution.spelling`), in the time unit."""
+        if not isinstance(d, BaseDistribution):
+            return str(d)
+        t, spelt = self.t, d.spelling()
+        if isinstance(spelt, Call):
+            return f"{spelt.func}({', '.join(_n(a) for a in spelt.args)}) {t}"
+        if isinstance(spelt, tuple):
+            return "{" + ", ".join(f"{_n(v)}: {_n(p)}" for v, p in spelt) + "} " + t
+        return f"{_n(spelt)} {t}"
 
     def failures(self, a: ir.Ability) -> str:
         parts = []
