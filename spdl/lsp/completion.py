@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 from lsprotocol import types
 
+from spdl import distributions
 from spdl.lang.evaluate import CONSTANTS, CONSTRUCTORS, FUNCTIONS
 from spdl.lang.parser import RESERVED, STATEMENT_KEYWORDS
 from spdl.lang.units import BASE_DIMENSIONS, KNOWN_UNITS
@@ -53,7 +54,6 @@ _TOKEN = re.compile(
 )
 _PREFIX = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
 
-DISTRIBUTIONS = ("normal", "uniform", "triangular")
 FAILURES = ("minor", "major", "energy")
 DECL_BLOCK_WORDS = {"robot": ("can",), "job": ("plan",), "template": ("plan",)}
 
@@ -274,7 +274,7 @@ def _context(f: Frame, scan: _Scan, analysis: Analysis | None = None) -> Context
             if len(t) == 1:
                 return Context(kinds=OPERATION)
             if "=" in vals:
-                return Context(value=True, functions=DISTRIBUTIONS + FAILURES)
+                return Context(value=True, functions=tuple(distributions.calls()) + FAILURES)
             return Context()
         if head == "plan":
             return Context()
