@@ -4,42 +4,108 @@ The JSON form (docs/backends/cpsat.md) is what ``spdl solve -o`` writes and
 ``spdl verify`` reads. Times are in the model's time unit. ``robots`` maps each
 operation of the plan to its robot; an operation that occurs twice in a plan is
 keyed ``hold``, ``hold#2``, ...
+
+A schedule file may come from anywhere, so the model is strict: finite numbers
+only (no ``NaN``, ``Infinity`` or ``1e309``), no numeric strings, no unknown
+fields, and the fields consistent with each other. Read files with
+:meth:`Schedule.read` (raises) or :func:`spdl.semantics.documents.read_document`
+(diagnostics).
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+import re
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from spdl.diagnostics import SpdlError
+from spdl.semantics.documents import JSON_SCHEMA, inconsistent, read_document
+
+#: the smallest tick accepted: below it durations in ticks overflow
+MIN_TICK = 1e-9
+#: the largest time in ticks: beyond it times are no longer exact integers in a float
+MAX_TICKS = 2.0**53
+#: ``mean`` or a percentile ``pNN`` (``p90``, ``p99.5``) strictly between 0 and 100
+DURATION = re.compile(r"mean|p(\d{1,2}(\.\d+)?)")
+
+_STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+def check_duration(value: str) -> str:
+    """``value`` if it is a duration statistic the timing understands (``p0`` has no quantile)."""
+    match = DURATION.fullmatch(value)
+    if match is None or (match.group(1) is not None and float(match.group(1)) <= 0):
+        raise PydanticCustomError("duration", "must be `mean` or a percentile such as `p90`")
+    return value
 
 
 class ScheduledJob(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """One job of the schedule: its plan, its robots and when it runs."""
 
-    job: str
-    plan: str
-    start: float
-    end: float
-    robots: dict[str, str]
+    model_config = _STRICT
+
+    job: str = Field(description="the job's name in the model", min_length=1)
+    plan: str = Field(description="the name of the plan it runs", min_length=1)
+    start: float = Field(description="when the job starts (model time units)", ge=0)
+    end: float = Field(description="when the job ends (model time units); not before `start`", ge=0)
+    robots: dict[str, str] = Field(description="the robot of each operation of the plan; an operation that "
+                                               "occurs twice is keyed `hold`, `hold#2`, ...")
+
+    @model_validator(mode="after")
+    def _ends_after_start(self) -> ScheduledJob:
+        if self.end < self.start:
+            raise inconsistent([(("end",), f"the job ends at {self.end:g}, before it starts at {self.start:g}")])
+        return self
 
 
 class Schedule(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """A schedule for an spdl model, as `spdl solve -o` writes it and `spdl verify` checks it."""
 
-    #: ``optimal``, ``feasible``, ``infeasible``, ``unknown`` or ``heuristic`` (a dispatcher's)
-    status: str
-    objective: float | None = None
-    makespan: float | None = None
-    lower_bound: float | None = None
-    #: the time step the schedule was computed in (model time units)
-    tick: float = 1.0
-    jobs: list[ScheduledJob] = Field(default_factory=list)
-    #: ``cpsat``, ``greedy``, ``ect``, ``random`` or a user's name
-    method: str | None = None
-    #: the duration statistic used: ``mean`` or ``pNN``
-    duration: str = "mean"
-    #: the time the schedule starts from (a snapshot's time when replanning)
-    time: float = 0.0
+    model_config = ConfigDict(**_STRICT, json_schema_extra={"$schema": JSON_SCHEMA, "$comment": "docs/backends/cpsat.md"})
+
+    status: str = Field(description="`optimal`, `feasible`, `infeasible`, `unknown` (CP-SAT), `heuristic` "
+                                    "(a dispatcher's), `simulated` or `partial` (a simulation's)", min_length=1)
+    objective: float | None = Field(None, description="the objective value reached (for `makespan`, the makespan)")
+    makespan: float | None = Field(None, description="when the last job ends (model time units)", ge=0)
+    lower_bound: float | None = Field(None, description="the solver's proven bound on the objective")
+    tick: float = Field(1.0, description=f"the time step the schedule was computed in (model time units, "
+                                         f"at least {MIN_TICK:g})",
+                        json_schema_extra={"exclusiveMinimum": 0, "minimum": MIN_TICK})
+    jobs: list[ScheduledJob] = Field(default_factory=list, description="the scheduled jobs")
+    method: str | None = Field(None, description="how it was made: `cpsat`, `greedy`, `ect`, `random` or a user's name")
+    duration: str = Field("mean", description="the duration statistic used: `mean` or a percentile `pNN` "
+                                              "such as `p90`", json_schema_extra={"pattern": f"^({DURATION.pattern})$"})
+    time: float = Field(0.0, description="the time the schedule starts from (a snapshot's time when replanning)",
+                        ge=0)
+
+    @field_validator("tick")
+    @classmethod
+    def _usable_tick(cls, tick: float) -> float:
+        if not tick >= MIN_TICK:
+            raise PydanticCustomError("tick", "must be a positive number of at least {least} time units",
+                                      {"least": f"{MIN_TICK:g}"})
+        return tick
+
+    @field_validator("duration")
+    @classmethod
+    def _known_duration(cls, duration: str) -> str:
+        return check_duration(duration)
+
+    @model_validator(mode="after")
+    def _times_fit_the_tick(self) -> Schedule:
+        """Every time must be a whole number of ticks a float holds exactly, or the checker's arithmetic breaks."""
+        limit = MAX_TICKS * self.tick
+        times: list[tuple[tuple[int | str, ...], float]] = [(("time",), self.time)]
+        if self.makespan is not None:
+            times.append((("makespan",), self.makespan))
+        times += [(("jobs", i, "end"), job.end) for i, job in enumerate(self.jobs)]
+        problems = [(loc, f"{t:g} is more than 2^53 ticks of {self.tick:g}: too large to compute with")
+                    for loc, t in times if t > limit]
+        if problems:
+            raise inconsistent(problems)
+        return self
 
     @property
     def gap(self) -> float | None:
@@ -51,8 +117,12 @@ class Schedule(BaseModel):
         return {j.job: j for j in self.jobs}
 
     @classmethod
-    def read(cls, path: str | Path) -> Schedule:
-        return cls.model_validate_json(Path(path).read_text(encoding="utf-8"))
+    def read(cls, path: str | os.PathLike[str]) -> Schedule:
+        """The schedule in ``path``; raises :class:`SpdlError` (E702) saying everything wrong with it."""
+        schedule, diagnostics = read_document(path, cls, "E702", "schedule")
+        if schedule is None:
+            raise SpdlError(diagnostics)
+        return schedule
 
 
 def operation_keys(operations: list[str]) -> list[str]:

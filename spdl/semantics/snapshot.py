@@ -9,71 +9,222 @@ model, so every backend replans with no special case.
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
+from typing import Annotated
 
 import networkx as nx
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationInfo,
+    ValidatorFunctionWrapHandler,
+    WithJsonSchema,
+    WrapValidator,
+    field_validator,
+)
+from pydantic_core import PydanticCustomError
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
+from spdl.semantics.documents import JSON_SCHEMA, Loc, inconsistent, read_document
 from spdl.structure import precedence_graph
+
+_STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+Name = Annotated[str, Field(min_length=1)]
+
+
+def _point_or_coordinates(value: object, handler: ValidatorFunctionWrapHandler) -> str | list[float]:
+    """A point name as is; coordinates through the list validator, so a bad one is reported at ``at[i]``."""
+    if isinstance(value, str):
+        if not value:
+            raise PydanticCustomError("place", "a point name cannot be empty")
+        return value
+    if not isinstance(value, list):
+        raise PydanticCustomError("place", "must be a point name or a list of 2 or 3 coordinates")
+    if len(value) not in (2, 3):
+        raise PydanticCustomError("place", "must be 2 or 3 coordinates, (x, y) or (x, y, z)")
+    return handler(value)
+
+
+#: where a robot is: a point name or 2 or 3 finite coordinates
+Place = Annotated[
+    list[float], WrapValidator(_point_or_coordinates),
+    WithJsonSchema({"anyOf": [{"type": "string", "minLength": 1, "description": "a point of the model"},
+                              {"type": "array", "items": {"type": "number"}, "minItems": 2, "maxItems": 3,
+                               "description": "coordinates (x, y) or (x, y, z) in the model's distance unit"}]}),
+]
+
+
+def _distinct(names: list[str], kind: str) -> list[str]:
+    """``names`` if none is listed twice: a repeated entry means the document was not made with care."""
+    seen: set[str] = set()
+    problems: list[tuple[Loc, str]] = []
+    for i, name in enumerate(names):
+        if name in seen:
+            problems.append(((i,), f"{kind}`{name}` is listed twice"))
+        seen.add(name)
+    if problems:
+        raise inconsistent(problems)
+    return names
 
 
 class InProgress(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """A job started before the snapshot and still running."""
 
-    job: str
-    #: the robots working on it; they are busy until ``until`` and end at the job's end location
-    robots: list[str] = Field(default_factory=list)
-    until: float
+    model_config = _STRICT
+
+    job: Name = Field(description="the job's name in the model")
+    robots: list[Name] = Field(description="the robots working on it (at least one); they are busy until `until` "
+                                           "and end at the job's end location", json_schema_extra={"minItems": 1})
+    until: float = Field(description="when the job ends (model time units); not before the snapshot's `time`")
+
+    @field_validator("robots")
+    @classmethod
+    def _some_distinct_robots(cls, robots: list[str]) -> list[str]:
+        if not robots:
+            raise PydanticCustomError("no_robots", "a job in progress has at least one robot working on it")
+        return _distinct(robots, "robot ")
 
 
 class RobotSnapshot(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """What changed about one robot."""
 
-    #: a point name or coordinates
-    at: str | list[float] | None = None
-    down: bool = False
-    energy: float | None = None
+    model_config = _STRICT
+
+    at: Place | None = Field(None, description="where it is now: a point name or coordinates")
+    down: bool = Field(False, description="the robot is down: it is never used")
+    energy: float | None = Field(None, ge=0, description="its remaining energy (model energy units)")
 
 
 class Snapshot(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    """Where an assembly stands now, for replanning (`spdl solve --state`, `spdl verify --state`)."""
 
-    #: now, in model time units: nothing new starts earlier
-    time: float = 0.0
-    done: list[str] = Field(default_factory=list)
-    in_progress: list[InProgress] = Field(default_factory=list)
-    robots: dict[str, RobotSnapshot] = Field(default_factory=dict)
-    #: components found broken: their move jobs, and every job after those, are redone
-    broken: list[str] = Field(default_factory=list)
+    model_config = ConfigDict(**_STRICT, json_schema_extra={"$schema": JSON_SCHEMA, "$comment": "docs/backends/cpsat.md"})
+
+    time: float = Field(0.0, ge=0, description="now, in model time units: nothing new starts earlier")
+    done: list[Name] = Field(default_factory=list, description="jobs finished: they are removed")
+    in_progress: list[InProgress] = Field(default_factory=list, description="jobs running now: treated as done, "
+                                          "their robots busy until `until`, their successors released then")
+    robots: dict[str, RobotSnapshot] = Field(default_factory=dict, description="robots moved, down or with "
+                                             "their remaining energy, by name")
+    broken: list[Name] = Field(default_factory=list, description="components found broken: their move jobs, "
+                                                                  "and every job after those, are redone")
+
+    @field_validator("done")
+    @classmethod
+    def _distinct_done(cls, done: list[str]) -> list[str]:
+        return _distinct(done, "job ")
+
+    @field_validator("broken")
+    @classmethod
+    def _distinct_broken(cls, broken: list[str]) -> list[str]:
+        return _distinct(broken, "component ")
+
+    @field_validator("in_progress")
+    @classmethod
+    def _consistent_progress(cls, in_progress: list[InProgress], info: ValidationInfo) -> list[InProgress]:
+        """Contradictions with ``time`` and ``done`` (validated before); :func:`apply_snapshot` checks the rest
+        against the model."""
+        time, done = info.data.get("time"), set(info.data.get("done", ()))
+        problems: list[tuple[Loc, str]] = []
+        jobs: dict[str, int] = {}
+        busy: dict[str, int] = {}
+        for i, progress in enumerate(in_progress):
+            if progress.job in done:
+                problems.append(((i, "job"), f"job `{progress.job}` is both done and in progress"))
+            elif progress.job in jobs:
+                problems.append(((i, "job"), f"job `{progress.job}` is already in progress at "
+                                             f"in_progress[{jobs[progress.job]}]"))
+            jobs.setdefault(progress.job, i)
+            for k, robot in enumerate(progress.robots):
+                if busy.get(robot, i) != i:
+                    problems.append(((i, "robots", k), f"robot `{robot}` is already busy in in_progress[{busy[robot]}]"))
+                busy.setdefault(robot, i)
+            if time is not None and progress.until < time:
+                problems.append(((i, "until"), f"the job ends at {progress.until:g}, before the snapshot's "
+                                               f"time {time:g}"))
+        if problems:
+            raise inconsistent(problems)
+        return in_progress
 
     @classmethod
-    def read(cls, path: str | Path) -> Snapshot:
-        text = Path(path).read_text(encoding="utf-8")
-        return cls.model_validate_json(text)
+    def read(cls, path: str | os.PathLike[str]) -> Snapshot:
+        """The snapshot in ``path``; raises :class:`SpdlError` (E701) saying everything wrong with it."""
+        snapshot, diagnostics = read_document(path, cls, "E701", "snapshot")
+        if snapshot is None:
+            raise SpdlError(diagnostics)
+        return snapshot
 
 
-def _fail(message: str, help: str | None = None) -> SpdlError:
-    return SpdlError([Diagnostic("E701", message, help=help)])
+def _problem(path: str, message: str) -> Diagnostic:
+    return Diagnostic("E701", message, notes=[f"at {path}"])
+
+
+def _dimensions(model: ir.Model) -> set[int]:
+    """How many coordinates the model's locations have (usually one number: 2 or 3)."""
+    locations = [j.start for j in model.jobs] + [j.end for j in model.jobs] + [r.location for r in model.robots]
+    locations += [c.start for c in model.components] + [c.goal for c in model.components]
+    locations += [j.location for j in model.joints]
+    dims = {len(p.location) for p in model.points}
+    return dims | {len(loc.coords) for loc in locations if loc is not None}
+
+
+def check_snapshot(model: ir.Model, snapshot: Snapshot) -> list[Diagnostic]:
+    """Everything in ``snapshot`` that does not fit ``model``, each at its JSON path (E701)."""
+    jobs = {j.name for j in model.jobs}
+    robots = {r.name: r for r in model.robots}
+    points = {p.name for p in model.points}
+    components = {c.name for c in model.components}
+    out: list[Diagnostic] = []
+    for i, name in enumerate(snapshot.done):
+        if name not in jobs:
+            out.append(_problem(f"done[{i}]", f"snapshot names unknown job `{name}`"))
+    for i, name in enumerate(snapshot.broken):
+        if name not in components:
+            out.append(_problem(f"broken[{i}]", f"snapshot names unknown component `{name}`"))
+    graph = precedence_graph(model)
+    finished = set(model.state.jobs_done) | set(snapshot.done) | {p.job for p in snapshot.in_progress}
+    for i, progress in enumerate(snapshot.in_progress):
+        if progress.job not in jobs:
+            out.append(_problem(f"in_progress[{i}].job", f"snapshot names unknown job `{progress.job}`"))
+        else:
+            waiting = sorted(p for p in graph.predecessors(progress.job) if p not in finished)
+            if waiting:
+                are = "is" if len(waiting) == 1 else "are"
+                out.append(_problem(f"in_progress[{i}].job", f"job `{progress.job}` is in progress, but "
+                                    f"{', '.join(f'`{w}`' for w in waiting)}, which must finish first, {are} "
+                                    "neither done nor in progress"))
+        for k, name in enumerate(progress.robots):
+            if name not in robots:
+                out.append(_problem(f"in_progress[{i}].robots[{k}]", f"snapshot names unknown robot `{name}`"))
+    dims = _dimensions(model)
+    for name, rs in snapshot.robots.items():
+        if name not in robots:
+            out.append(_problem(f"robots.{name}", f"snapshot names unknown robot `{name}`"))
+            continue
+        if isinstance(rs.at, str) and rs.at not in points:
+            out.append(_problem(f"robots.{name}.at", f"snapshot puts robot `{name}` at unknown point `{rs.at}`"))
+        elif isinstance(rs.at, list) and dims and len(rs.at) not in dims:
+            have = " or ".join(str(d) for d in sorted(dims))
+            out.append(_problem(f"robots.{name}.at", f"snapshot puts robot `{name}` at {len(rs.at)} coordinates, "
+                                f"but the model's locations have {have}"))
+        capacity = robots[name].energy_capacity
+        if rs.energy is not None and capacity is not None and rs.energy > capacity:
+            out.append(_problem(f"robots.{name}.energy", f"robot `{name}` is given {rs.energy:g} energy, more "
+                                f"than its capacity {capacity:g}"))
+    return out
 
 
 def apply_snapshot(model: ir.Model, snapshot: Snapshot) -> ir.Model:
-    """The remaining problem after ``snapshot``; raises :class:`SpdlError` on a snapshot that does not fit."""
+    """The remaining problem after ``snapshot``; raises :class:`SpdlError` (E701, every problem at its
+    JSON path) on a snapshot that does not fit the model."""
+    problems = check_snapshot(model, snapshot)
+    if problems:
+        raise SpdlError(problems)
     jobs = {j.name: j for j in model.jobs}
-    robots = {r.name: r for r in model.robots}
     points = {p.name: p for p in model.points}
-    for name in snapshot.done + [p.job for p in snapshot.in_progress]:
-        if name not in jobs:
-            raise _fail(f"snapshot names unknown job `{name}`")
-    for name in list(snapshot.robots) + [r for p in snapshot.in_progress for r in p.robots]:
-        if name not in robots:
-            raise _fail(f"snapshot names unknown robot `{name}`")
-    components = {c.name for c in model.components}
-    for name in snapshot.broken:
-        if name not in components:
-            raise _fail(f"snapshot names unknown component `{name}`")
-
     graph = precedence_graph(model)
     done = set(model.state.jobs_done) | set(snapshot.done)
     redo: set[str] = set()
@@ -100,8 +251,6 @@ def apply_snapshot(model: ir.Model, snapshot: Snapshot) -> ir.Model:
             target.energy = rs.energy
         if rs.at is not None:
             if isinstance(rs.at, str):
-                if rs.at not in points:
-                    raise _fail(f"snapshot puts robot `{name}` at unknown point `{rs.at}`")
                 target.location = ir.Location(point=rs.at, coords=points[rs.at].location)
             else:
                 target.location = ir.Location(coords=tuple(rs.at))
