@@ -8,7 +8,8 @@ exactly ``k`` ticks (``docs/backends/mdp.md``, "Durations"):
   ``round(value / tick)``, at least one tick when positive — so on
   deterministic models the MDP and CP-SAT see the same integers;
 * a continuous distribution gets the mass of each interval
-  ``[(k - 0.5) tick, (k + 0.5) tick)`` of its (clipped) density; the mass below
+  ``[(k - 0.5) tick, (k + 0.5) tick)`` of its (clipped) density (its class's
+  ``cdf`` and ``support``, :mod:`spdl.distributions`); the mass below
   half a tick goes to one tick, since a positive duration lasts at least one
   tick (minor-failure delays keep their mass at 0: a delay may be none);
 * tails below ``tail`` (total) are cut and the rest renormalised;
@@ -24,7 +25,6 @@ exactly ``k`` ticks (``docs/backends/mdp.md``, "Durations"):
 from __future__ import annotations
 
 import math
-from statistics import NormalDist
 
 import numpy as np
 
@@ -50,11 +50,10 @@ def point(k: int) -> np.ndarray:
 
 def pmf(dist: d.Distribution, tick: float, tail: float = TAIL, *, at_least_one: bool = True) -> np.ndarray:
     """The pmf over ticks of ``dist`` (a duration when ``at_least_one``, else a delay)."""
-    if isinstance(dist, d.Constant):
-        return point(_rounded(dist.value, tick, at_least_one))
-    if isinstance(dist, d.Discrete):
+    atoms = dist.atoms()  # a constant or a table: each value rounded
+    if atoms is not None:
         out: dict[int, float] = {}
-        for v, q in zip(dist.values, dist.probabilities, strict=True):
+        for v, q in atoms:
             if q > 0:
                 k = _rounded(v, tick, at_least_one)
                 out[k] = out.get(k, 0.0) + q
@@ -65,7 +64,7 @@ def pmf(dist: d.Distribution, tick: float, tail: float = TAIL, *, at_least_one: 
     if dist.is_deterministic:  # normal with std 0, uniform or triangular with low == high
         value = dist.mean()
         return point(_rounded(value, tick, at_least_one))
-    cdf, low, high = _cdf(dist)
+    cdf, (low, high) = dist.cdf, dist.support()  # the clipped variable's CDF and where its mass lies
     k_hi = int(math.ceil(high / tick + 0.5)) + 1
     k_lo = max(0, int(math.floor(low / tick - 0.5)) - 1)
     edges = (np.arange(k_lo, k_hi + 1) + 0.5) * tick  # upper edge of each tick's interval
@@ -88,32 +87,6 @@ def _rounded(value: float, tick: float, at_least_one: bool) -> int:
     if at_least_one:
         return timing_ticks(value, tick)
     return int(round(value / tick))
-
-
-def _cdf(dist):
-    """``(F, low, high)``: the cumulative distribution of the clipped variable and where its mass lies."""
-    if isinstance(dist, d.Normal):
-        nd = NormalDist(dist.mean_, dist.std)
-        low = max(0.0, dist.mean_ - 40 * dist.std)
-        high = max(0.0, dist.mean_ + 40 * dist.std)
-        return (lambda x: 0.0 if x < 0 else nd.cdf(x)), low, high
-    if isinstance(dist, d.Uniform):
-        a, b = dist.low, dist.high
-        return (lambda x: min(1.0, max(0.0, (x - a) / (b - a)))), max(0.0, a), max(0.0, b)
-    if isinstance(dist, d.Triangular):
-        a, c, b = dist.low, dist.mode, dist.high
-
-        def tri(x: float) -> float:
-            if x <= a:
-                return 0.0
-            if x >= b:
-                return 1.0
-            if x <= c:
-                return (x - a) ** 2 / ((b - a) * (c - a))
-            return 1.0 - (b - x) ** 2 / ((b - a) * (b - c))
-
-        return tri, max(0.0, a), max(0.0, b)
-    raise TypeError(f"no discretisation for {type(dist).__name__}")
 
 
 def trim(p: np.ndarray, tail: float = TAIL) -> np.ndarray:
