@@ -1,6 +1,6 @@
 """``AssemblyEnv``: any ``.spd`` model as a Gymnasium environment (docs/backends/gym.md).
 
-The simulation is :class:`spdl.gym.core.Simulator`; this module adds the
+The simulation is :class:`spdl.semantics.simulator.Simulator`; this module adds the
 Gymnasium interface: spaces, seeding, the action encoding and mask, the query
 mode, rewards, truncation and rendering.
 """
@@ -19,9 +19,9 @@ from gymnasium import spaces
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.gym import rewards as _rewards
-from spdl.gym.core import JobSpec, Simulator, job_type
 from spdl.gym.spaces import ObservationBuilder, time_scale
 from spdl.semantics.scenario import get_scenario, sample_locations, sample_project
+from spdl.semantics.simulator import JobSpec, Simulator, job_type
 
 JOBS = ("auto", "model", "scenario")
 QUERIES = ("step", "event")
@@ -61,7 +61,10 @@ class AssemblyEnv(gym.Env):
     * ``visible``: the visible window (default: the scenario's, or every job of the model);
     * ``durations``: ``"sample"`` (stochastic, default) or a statistic ``"mean"`` / ``"pNN"``
       (deterministic, equal to :class:`spdl.semantics.timing.Timing`'s);
-    * ``travel``: override whether robots travel (default: the scenario's ``travel``, else yes).
+    * ``travel``: override whether robots travel (default: the scenario's ``travel``, else yes);
+    * ``commit``: ``"idle"`` (default: robots idle now, jobs whose predecessors are done — the online
+      view, the paper's) or ``"early"`` (robots committed ahead while still busy, jobs whose
+      predecessors are assigned — CP-SAT's and the MDP's view; a CP-SAT schedule replays exactly).
     """
 
     metadata = {"render_modes": ["ansi", "human"], "render_fps": 4}
@@ -71,7 +74,7 @@ class AssemblyEnv(gym.Env):
                  distances: bool = True, invalid_action_penalty: float = 1.0, max_steps: int | None = None,
                  render_mode: str | None = None, visible: int | None = None, durations: str = "sample",
                  max_options: int = MAX_OPTIONS, projections: bool = False, reward_scale: float = 1.0,
-                 travel: bool | None = None):
+                 travel: bool | None = None, commit: str = "idle"):
         super().__init__()
         if jobs not in JOBS:
             raise ValueError(f"jobs must be one of {', '.join(JOBS)}, not {jobs!r}")
@@ -114,7 +117,7 @@ class AssemblyEnv(gym.Env):
             self.scenario = get_scenario(self.model, scenario)
             sc = self.scenario
             self.travel = sc.travel if travel is None else bool(travel)
-            self.sim = Simulator(self.model, durations, self.travel)
+            self.sim = Simulator(self.model, durations, self.travel, commit)
             templates = {t.name: t for t in self.model.templates}
             missing = [n for n in sc.mix if n not in templates]
             if missing:
@@ -143,7 +146,7 @@ class AssemblyEnv(gym.Env):
         else:
             self.scenario = None
             self.travel = True if travel is None else bool(travel)
-            self.sim = Simulator(self.model, durations, self.travel)
+            self.sim = Simulator(self.model, durations, self.travel, commit)
             self.types = list(dict.fromkeys(job_type(j) for j in self.model.jobs))
             self._specs = self.sim.job_specs(self.model, {t: i for i, t in enumerate(self.types)})
             for spec in self._specs:
@@ -246,6 +249,7 @@ class AssemblyEnv(gym.Env):
         info = self._info(rec)
         if deadlock:
             info["deadlock"] = True
+            info["deadlock_reason"] = sim.deadlock_reason()
         if callable(self.reward_kind):
             reward = float(self.reward_fn(self, info))
         else:
@@ -362,7 +366,7 @@ class AssemblyEnv(gym.Env):
         mask = np.zeros(self.n_actions, dtype=bool)
         K = self.options_per_slot
         idle = sim.idle_bits()
-        if idle or any(sim.reservations):
+        if idle or any(sim.reservations) or sim.early:
             for s, j in enumerate(sim.visible):
                 options = sim.jobs[j].options
                 base = s * K

@@ -1,32 +1,25 @@
 """Baseline policies acting in :class:`spdl.gym.AssemblyEnv`: random, greedy, ECT, schedule replay.
 
 A policy is called with the environment (``policy(env) -> action``) and sees what
-an online scheduler sees: the visible queue, which robots are idle, and for busy
-robots their *projected* end (the duration statistic, not the sampled
-duration). ``greedy`` and ``ect`` are the rules of :mod:`spdl.scheduling.dispatch` applied to
-the visible queue at the current time:
-
-* ``greedy`` takes the valid assignment with the shortest processing time
-  (ignoring travel, as the dispatcher does), over the whole visible queue;
-* ``ect`` plans the visible jobs as the list scheduler would — repeatedly the
-  (job, option) that completes earliest, travel included, robots that are busy
-  counted as free at their projected end — and assigns the first planned job
-  whose robots are idle now; if there is none it waits for the robots it planned for.
+an online scheduler sees: the visible queue, which robots may be committed, and for
+busy robots their *projected* end (the duration statistic, not the sampled
+duration). ``random``, ``greedy`` and ``ect`` are the dispatching rules of
+:mod:`spdl.scheduling.rules` — the same objects ``spdl solve --method`` runs —
+acting through the action mask (docs/backends/gym.md says what each sees).
 
 ``ReplayPolicy(schedule)`` follows a schedule (e.g. CP-SAT's): each job with the
 schedule's plan and robots, each robot's jobs in the schedule's order, every job as
-soon as its robots are idle and its predecessors done (the schedule left-justified
-under the environment's semantics). On a deterministic model whose schedule needs
-no robot to set off before all robots of its next job are free and its predecessors
-done (which holds for single-robot jobs without precedence and for the examples),
-the replay reproduces the schedule's makespan exactly, or improves on a schedule
-with slack; docs/backends/gym.md explains the exception.
+soon as the env's commit rule allows. In an env with ``commit="early"`` (robots
+committed ahead, as CP-SAT and the MDP do) and deterministic durations, the replay
+of a valid schedule is that schedule left-justified: it ends no later than the
+schedule, exactly where an optimal one ends.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from spdl.scheduling.rules import make_rule
 from spdl.scheduling.schedule import Schedule, operation_keys
 
 
@@ -49,142 +42,67 @@ def _fallback(env) -> int:
     return int(valid[0]) if len(valid) else env.wait_action
 
 
-class RandomPolicy(Policy):
-    """A uniformly random valid assignment; waits only when no assignment is possible
-    (``include_wait=True``: uniformly over every valid action, wait included)."""
+class _RulePolicy(Policy):
+    """A dispatching rule of :mod:`spdl.scheduling.rules` acting through the env's action mask."""
 
-    name = "random"
+    rule_name = ""
 
-    def __init__(self, seed: int | None = None, include_wait: bool = False):
-        self.rng = np.random.default_rng(seed)
-        self.include_wait = include_wait
+    def __init__(self, seed: int | None = None):
+        self.rule = make_rule(self.rule_name, seed)
 
     def reset(self, env, seed: int | None = None) -> None:
+        self.rule.reset(seed)
+
+    def __call__(self, env) -> int:
+        env = env.unwrapped
+        sim = env.sim
+        mask = env._mask
+        K = env.options_per_slot
+        slot = {j: s for s, j in enumerate(sim.visible)}
+
+        def valid(j: int, k: int) -> bool:
+            return k < K and bool(mask[slot[j] * K + k])
+
+        choice = self.rule.choose(sim, valid, K, bool(mask[env.wait_action]))
+        if choice is None:
+            return env.wait_action if mask[env.wait_action] else _fallback(env)
+        return slot[choice[0]] * K + choice[1]
+
+
+class RandomPolicy(_RulePolicy):
+    """A uniformly random valid assignment (:class:`spdl.scheduling.rules.RandomRule`); waits only when
+    no assignment is possible (``include_wait=True``: uniformly over every valid action, wait included)."""
+
+    name = rule_name = "random"
+
+    def __init__(self, seed: int | None = None, include_wait: bool = False):
+        super().__init__(seed)
+        self.include_wait = include_wait
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, env, seed: int | None = None) -> None:
+        super().reset(env, seed)
         if seed is not None:
             self.rng = np.random.default_rng(seed)
 
     def __call__(self, env) -> int:
+        if not self.include_wait:
+            return super().__call__(env)
         env = env.unwrapped
-        mask = env._mask
-        valid = np.flatnonzero(mask if self.include_wait else mask[: env.wait_action])
-        if not len(valid):
-            return env.wait_action
-        return int(valid[self.rng.integers(len(valid))])
+        valid = np.flatnonzero(env._mask)
+        return int(valid[self.rng.integers(len(valid))]) if len(valid) else env.wait_action
 
 
-class _Planner(Policy):
-    def _estimates(self, env):
-        sim = env.sim
-        now = sim.now
-        free = [(max(sim.proj_free[r], now + 1) if sim.free_at[r] > now else now) for r in range(sim.n_robots)]
-        return free, list(sim.loc)
+class GreedyPolicy(_RulePolicy):
+    """The paper's greedy (:class:`spdl.scheduling.rules.GreedyRule`): the fastest valid assignment now."""
 
-    def _choice(self, env, candidates, free, loc):
-        """The best (key, slot, job, option index, option, start) among ``candidates`` = [(slot, job)]."""
-        sim = env.sim
-        K = env.options_per_slot
-        best = None
-        for s, j in candidates:
-            options = sim.jobs[j].options
-            for k in range(min(K, len(options))):
-                o = options[k]
-                if not sim.allowed(j, o):
-                    continue
-                start = sim.projected_start(j, o, free, loc)
-                key = self._key(start, o, j)
-                if best is None or key < best[0]:
-                    best = (key, s, j, k, o, start)
-        return best
-
-    def _claim(self, env, choice, free, loc) -> int:
-        _, _, j, _, o, start = choice
-        end_loc = env.sim.jobs[j].end
-        bits = 0
-        for r in o.robots:
-            free[r] = start + o.duration
-            if end_loc != env.sim.loc_none:
-                loc[r] = end_loc
-            bits |= 1 << r
-        return bits
+    name = rule_name = "greedy"
 
 
-class GreedyPolicy(_Planner):
-    """The paper's greedy: the best robots for a job at this time step, with no thought for later jobs.
+class ECTPolicy(_RulePolicy):
+    """Earliest completion time (:class:`spdl.scheduling.rules.ECTRule`) over the visible jobs."""
 
-    By default (``wait=False``) it takes, among the valid assignments (idle robots), the
-    one with the shortest processing time (ties: earliest start, then arrival order);
-    like :mod:`spdl.scheduling.dispatch`'s greedy it ignores where robots are. With ``wait=True``
-    it plans the visible jobs in arrival order with their fastest robots, busy or not,
-    as the list scheduler does, and waits for the robots it planned for; in the
-    environment, where a job waiting for a busy robot keeps its place in the visible
-    queue, that is much weaker (docs/backends/gym.md).
-    """
-
-    name = "greedy"
-
-    def __init__(self, wait: bool = False):
-        self.wait = wait
-
-    @staticmethod
-    def _key(start, o, j):
-        return (o.duration, start)
-
-    def __call__(self, env) -> int:
-        env = env.unwrapped
-        sim = env.sim
-        mask = env._mask
-        K = env.options_per_slot
-        if not self.wait:
-            best = None
-            for s, j in enumerate(sim.visible):
-                options = sim.jobs[j].options
-                for k in range(min(K, len(options))):
-                    if mask[s * K + k]:
-                        o = options[k]
-                        key = (o.duration, sim.projected_start(j, o), s)
-                        if best is None or key < best[0]:
-                            best = (key, s * K + k)
-            return best[1] if best is not None else env.wait_action
-        free, loc = self._estimates(env)
-        claimed = 0
-        for s, j in enumerate(sim.visible):
-            choice = self._choice(env, [(s, j)], free, loc)
-            if choice is None:
-                continue
-            action = s * K + choice[3]
-            if not (choice[4].bits & claimed) and mask[action]:
-                return action
-            claimed |= self._claim(env, choice, free, loc)
-        return env.wait_action if mask[env.wait_action] else _fallback(env)
-
-
-class ECTPolicy(_Planner):
-    """Earliest completion time: the visible (job, option) that completes first, travel included."""
-
-    name = "ect"
-
-    @staticmethod
-    def _key(start, o, j):
-        return (start + o.duration, o.duration, j)
-
-    def __call__(self, env) -> int:
-        env = env.unwrapped
-        sim = env.sim
-        mask = env._mask
-        K = env.options_per_slot
-        free, loc = self._estimates(env)
-        claimed = 0
-        remaining = list(enumerate(sim.visible))
-        while remaining:
-            choice = self._choice(env, remaining, free, loc)
-            if choice is None:
-                break
-            action = choice[1] * K + choice[3]
-            if not (choice[4].bits & claimed) and mask[action]:
-                return action
-            claimed |= self._claim(env, choice, free, loc)
-            remaining = [(s, j) for s, j in remaining if j != choice[2]]
-        return env.wait_action if mask[env.wait_action] else _fallback(env)
+    name = rule_name = "ect"
 
 
 class ReplayPolicy(Policy):
@@ -266,7 +184,7 @@ def make_policy(name: str, seed: int | None = None) -> Policy:
     if name == "random":
         return RandomPolicy(seed)
     if name == "greedy":
-        return GreedyPolicy()
+        return GreedyPolicy(seed)
     if name == "ect":
-        return ECTPolicy()
+        return ECTPolicy(seed)
     raise ValueError(f"unknown policy {name!r}; use one of {', '.join(POLICIES)} (or ReplayPolicy(schedule))")

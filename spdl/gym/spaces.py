@@ -27,12 +27,12 @@ The flat form concatenates the arrays above in that order, row by row.
 
 from __future__ import annotations
 
-import math
+import contextlib
 
 import numpy as np
 from gymnasium import spaces
 
-from spdl.gym.core import Simulator
+from spdl.semantics.simulator import Simulator
 
 
 class ObservationBuilder:
@@ -167,14 +167,11 @@ class ObservationBuilder:
 
 def time_scale(sim: Simulator, option_lists, low: np.ndarray, high: np.ndarray) -> int:
     """``T``: the worst option duration plus the longest travel across the bounding box."""
-    from spdl import ir
-
     worst = max((o.duration for options in option_lists for o in options), default=1)
-    a = ir.Location(coords=tuple(float(v) for v in low))
-    b = ir.Location(coords=tuple(float(v) for v in high))
+    a = sim.coords_id(tuple(float(v) for v in low))
+    b = sim.coords_id(tuple(float(v) for v in high))
     travel = 0
-    for robot in sim.robots:
-        t = sim.model.travel_time(robot, a, b)
-        if math.isfinite(t):
-            travel = max(travel, int(math.ceil(t / sim.tick - 1e-9)))
+    for r in range(sim.n_robots):
+        with contextlib.suppress(ValueError):  # a robot of speed 0 never travels
+            travel = max(travel, sim.travel(r, a, b))
     return max(1, worst + travel)

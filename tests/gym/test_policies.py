@@ -56,7 +56,7 @@ def test_replay_on_a_sampled_paper_project_is_exact():
     assert verify(project, trajectory) == []
 
 
-@pytest.mark.parametrize("policy", [RandomPolicy(seed=1), GreedyPolicy(), GreedyPolicy(wait=True), ECTPolicy(),
+@pytest.mark.parametrize("policy", [RandomPolicy(seed=1), GreedyPolicy(), ECTPolicy(),
                                     RandomPolicy(seed=2, include_wait=True)], ids=lambda p: p.name)
 @pytest.mark.parametrize("name", ["block_and_post.spd", "truss.spd"])
 def test_policies_give_valid_trajectories(policy, name):

@@ -1,20 +1,30 @@
-"""The discrete-event simulator behind :class:`spdl.gym.AssemblyEnv` (no Gymnasium in here).
+"""The discrete-event simulator: the rules of execution one decision at a time (no Gymnasium in here).
 
-It executes the shared semantics of spdl (:mod:`spdl.semantics.timing`) one decision at a
-time, with the information an online scheduler has:
+It executes the semantic core (:class:`spdl.semantics.instance.Instance`) with
+the information an online scheduler has, and is what the Gym environment, the
+dispatching rules and schedule replay run on:
 
 * time is an integer number of ticks; decisions take no time, :meth:`Simulator.advance_to`
   moves the clock;
-* a decision assigns a *visible* job, one of its plans and distinct idle robots;
-  the robots travel from where they are (``Timing.travel``, rounded up), the job
-  starts when the last of them arrives (and not before its release), lasts its
-  longest operation, and releases all its robots together at its end, at the
-  job's end location;
-* the visible queue is the first ``visible`` unassigned jobs, in arrival order,
-  whose predecessors are done;
+* a decision assigns a *visible* job one of its options (a plan and distinct robots);
+  each robot travels from where it is (rounded up), the job starts when the last of
+  them has arrived, its predecessors have ended and its release has passed, lasts its
+  longest operation, and releases all its robots together at its end, at the job's
+  end location;
+* **commit** says when robots may be committed:
+
+  - ``"idle"`` (the online view, and the paper's): only robots that are idle now, to a
+    job whose predecessors are done; the visible queue is the first ``visible``
+    unassigned jobs, in arrival order, whose predecessors are done;
+  - ``"early"`` (the schedule's view — CP-SAT's, the MDP's ``--commit early``): robots
+    may be committed ahead, while still busy: each sets off when its last committed
+    job ends; the visible queue is the first ``visible`` unassigned jobs whose
+    predecessors are all assigned. A CP-SAT schedule replayed this way ends where
+    CP-SAT said;
+
 * durations are sampled per operation from the model's distributions (minor
   failures add a sampled delay, a major failure restarts the operation), or fixed
-  to a statistic of them (``mean``, ``pNN``), in which case they equal ``Timing``'s.
+  to a statistic of them (``mean``, ``pNN``), in which case they equal the instance's.
 
 Everything here is plain Python on small lists: the environment is meant to be a
 small share of an RL learner's time (``bench/env.py`` measures it).
@@ -23,8 +33,6 @@ small share of an RL learner's time (``bench/env.py`` measures it).
 from __future__ import annotations
 
 import bisect
-import itertools
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,47 +40,14 @@ import numpy as np
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
-from spdl.semantics.timing import Timing
-from spdl.structure import eligible_robots, precedence_graph
+from spdl.semantics.instance import Instance, JobSpec, Option, job_type
 
-#: assignments enumerated per job for the worst case ``t_jw`` of the expanded reward
-MAX_ENUMERATED = 2000
 #: attempts of one operation before a run of major failures is cut short
 MAX_ATTEMPTS = 1000
+COMMITS = ("idle", "early")
 
-
-@dataclass(slots=True)
-class Option:
-    """One way to do a job: a plan and one distinct robot per operation."""
-
-    plan: int
-    robots: tuple[int, ...]
-    ops: tuple[str, ...]
-    #: bit ``r`` set for every robot used
-    bits: int
-    #: the projected duration in ticks (``Timing.plan_duration`` with the statistic)
-    duration: int
-
-
-@dataclass(slots=True)
-class JobSpec:
-    """The static part of a job of the current project."""
-
-    index: int
-    name: str
-    type: int | None
-    start: int | None  # location id
-    end: int | None
-    release: int
-    plans: list[ir.Plan]
-    #: every option (up to :data:`MAX_ENUMERATED`); the action space shows the first ``max_options``
-    options: list[Option]
-    preds: list[int] = field(default_factory=list)
-    succs: list[int] = field(default_factory=list)
-    #: (operation, carriers bitmask) of continuity arcs leaving this job, by target index
-    continuity: list[tuple[int, str]] = field(default_factory=list)
-    #: ability ticks sampled per (robot, op) are increased by this per robot (carrying in a move job)
-    carry: tuple[int, ...] = ()
+__all__ = ["COMMITS", "MAX_ATTEMPTS", "Advance", "Assignment", "Completion", "JobSpec", "Option", "Simulator",
+           "job_type"]
 
 
 @dataclass
@@ -117,162 +92,66 @@ def _deterministic(ability: ir.Ability) -> bool:
 class Simulator:
     """The state of one project being executed; reused across episodes (:meth:`load`)."""
 
-    def __init__(self, model: ir.Model, durations: str = "sample", travel: bool = True):
+    def __init__(self, model: ir.Model, durations: str = "sample", travel: bool = True, commit: str = "idle",
+                 instance: Instance | None = None):
+        if commit not in COMMITS:
+            raise ValueError(f"commit must be one of {', '.join(COMMITS)}, not {commit!r}")
         self.base = model
-        if not travel:
-            model = model.model_copy(deep=True)
-            for robot in model.robots:
-                robot.speed = None
         self.model = model
+        self.commit = commit
+        self.early = commit == "early"
         self.sampled = durations == "sample"
-        self.timing = Timing(model, "mean" if self.sampled else durations)
-        self.tick = self.timing.tick
-        self.robots = list(model.robots)
-        self.robot_index = {r.name: i for i, r in enumerate(self.robots)}
-        self.n_robots = len(self.robots)
-        state = model.state.robots
-        self.down0 = [not state.get(r.name, ir.RobotState()).available for r in self.robots]
-        self.busy0 = [self.timing.ticks(state.get(r.name, ir.RobotState()).busy_until) for r in self.robots]
-        # locations get integer ids; travel and distance are cached per id pair
-        self._loc_ids: dict[tuple, int] = {}
-        self.locations: list[ir.Location | None] = []
-        self.loc_none = self.location_id(None)
-        self.loc0 = [self.location_id(state[r.name].location if r.name in state and state[r.name].location else r.location)
-                     for r in self.robots]
-        self._travel: dict[tuple[int, int, int], int] = {}
-        self._distance: dict[tuple[int, int], float] = {}
+        self.instance = instance or Instance(model, "mean" if self.sampled else durations, travel=travel)
+        inst = self.instance
+        self.timing = inst.timing
+        self.tick = inst.tick
+        self.robots = inst.robot_objs
+        self.robot_index = inst.robot_index
+        self.n_robots = inst.n_robots
+        self.down0 = [not r.available for r in inst.robots]
+        self.busy0 = [r.free for r in inst.robots]
+        self.loc0 = [r.location for r in inst.robots]
+        self.locations = inst.locations.table
+        self.loc_none = inst.locations.none
         # durations per (robot, operation): a constant or a sampler
         self.fixed: dict[tuple[int, str], int] = {}
         self.samplers: dict[tuple[int, str], ir.Ability] = {}
         for i, robot in enumerate(self.robots):
             for ability in robot.abilities:
-                ticks = self.timing.duration(robot.name, ability.operation)
-                self.fixed[(i, ability.operation)] = ticks
+                self.fixed[(i, ability.operation)] = inst.duration(i, ability.operation)  # type: ignore[assignment]
                 if self.sampled and not _deterministic(ability):
                     self.samplers[(i, ability.operation)] = ability
         self.deterministic = not self.samplers
-        self.capacity = []
-        for r in self.robots:
-            rs = state.get(r.name)
-            self.capacity.append(rs.energy if rs is not None and rs.energy is not None else r.energy_capacity)
-        self.uses_energy = any(c is not None for c in self.capacity)
-        self._option_cache: dict = {}
+        self.capacity = [r.capacity for r in inst.robots]
+        self.uses_energy = inst.uses_energy
         self.jobs: list[JobSpec] = []
         self.visible_size = 1
         self.rng = np.random.default_rng(0)
 
-    # ------------------------------------------------------------------ locations
+    # ------------------------------------------------------------------ locations, travel, options (the core's)
     def location_id(self, loc: ir.Location | None) -> int:
-        key = None if loc is None else (loc.point, tuple(loc.coords))
-        found = self._loc_ids.get(key)
-        if found is None:
-            found = self._loc_ids[key] = len(self.locations)
-            self.locations.append(loc)
-        return found
+        return self.instance.locations.id(loc)
 
     def coords_id(self, coords: tuple[float, ...]) -> int:
-        """The id of a location given by coordinates only (a sampled scenario job)."""
-        found = self._loc_ids.get((None, coords))
-        return found if found is not None else self.location_id(ir.Location(coords=coords))
+        return self.instance.locations.coords_id(coords)
 
     def travel(self, r: int, a: int, b: int) -> int:
-        key = (r, a, b)
-        t = self._travel.get(key)
-        if t is None:
-            if len(self._travel) > 500_000:
-                self._travel.clear()
-            # Timing.travel, on the cached distance: ceil(max(0, d - reach) / speed / tick)
-            robot = self.robots[r]
-            if robot.speed is None:
-                t = 0
-            else:
-                d = max(0.0, self.distance(a, b) - robot.reach)
-                if d == 0:
-                    t = 0
-                elif robot.speed <= 0:
-                    raise ValueError(f"robot `{robot.name}` cannot travel (speed 0)")
-                else:
-                    t = int(math.ceil(d / robot.speed / self.tick - 1e-9))
-            self._travel[key] = t
-        return t
+        return self.instance.travel(r, a, b)
 
     def distance(self, a: int, b: int) -> float:
-        key = (a, b)
-        d = self._distance.get(key)
-        if d is None:
-            if len(self._distance) > 500_000:
-                self._distance.clear()
-            la, lb = self.locations[a], self.locations[b]
-            if la is None or lb is None:
-                d = 0.0
-            elif (la.point is None or lb.point is None or not self.model.distances) and len(la.coords) == len(lb.coords):
-                if self.model.metric == "manhattan":
-                    d = float(sum(abs(x - y) for x, y in zip(la.coords, lb.coords, strict=True)))
-                else:
-                    d = math.dist(la.coords, lb.coords)
-            else:
-                d = self.model.distance(la, lb)
-            self._distance[key] = d
-        return d
+        return self.instance.distance(a, b)
 
-    # ------------------------------------------------------------------ options
-    def options_for(self, job: ir.Job | ir.Template, carriers: list[tuple[str, set[str]]] = (), carry=None) -> list[Option]:
-        """Every plan x distinct eligible robots (not down), in plan order then robot order,
-        robots that may not carry on a continuity arc excluded."""
-        down = {self.robots[i].name for i in range(self.n_robots) if self.down0[i]}
-        options = []
-        for p, plan in enumerate(job.plans):
-            per_op = []
-            for op in plan.operations:
-                names = [n for n in eligible_robots(self.model, job, op) if n not in down]
-                for operation, allowed in carriers:
-                    if operation == op.operation:
-                        names = [n for n in names if n in allowed]
-                per_op.append([self.robot_index[n] for n in names])
-            ops = tuple(op.operation for op in plan.operations)
-            for combo in itertools.product(*per_op):
-                if len(set(combo)) != len(combo):
-                    continue
-                duration = max((self.fixed[(r, o)] + (carry[r] if carry else 0) for r, o in zip(combo, ops, strict=True)),
-                               default=0)
-                options.append(Option(p, combo, ops, sum(1 << r for r in combo), duration))
-                if len(options) >= MAX_ENUMERATED:
-                    return options
-        return options
+    def options_for(self, template: ir.Job | ir.Template) -> list[Option]:
+        """A scenario template's options (the core's one enumeration)."""
+        return self.instance.template_options(template)
 
     def job_specs(self, model: ir.Model, types: dict[str, int]) -> list[JobSpec]:
         """The pending jobs of ``model`` (not done in its state), in its order, with their options."""
+        specs = self.instance.jobs if model is self.instance.model else self.instance.specs_for(model)
         done = set(model.state.jobs_done)
-        jobs = [j for j in model.jobs if j.name not in done]
-        index = {j.name: i for i, j in enumerate(jobs)}
-        graph = precedence_graph(model)
-        continuity: dict[str, list[ir.Continuity]] = {}
-        for c in model.continuity:
-            continuity.setdefault(c.source, []).append(c)
-        by_name = {j.name: j for j in model.jobs}
-        specs = []
-        for i, job in enumerate(jobs):
-            carriers = []
-            for c in continuity.get(job.name, []):
-                target = by_name[c.target]
-                carriers.append((c.operation, {r for p in target.plans for o in p.operations if o.operation == c.operation
-                                               for r in eligible_robots(model, target, o)}))
-            carry = None
-            start, end = self.location_id(job.start), self.location_id(job.end)
-            if job.kind == "move":
-                carry = tuple(self.travel(r, start, end) for r in range(self.n_robots))
-            key = _signature(job) if not carriers and carry is None else None
-            options = self._option_cache.get(key) if key is not None else None
-            if options is None:
-                options = self.options_for(job, carriers, carry)
-                if key is not None:
-                    self._option_cache[key] = options
-            spec = JobSpec(i, job.name, types.get(job_type(job)), start, end, self.timing.ticks(job.release),
-                           job.plans, options, carry=carry or ())
-            spec.preds = [index[p] for p in graph.predecessors(job.name) if p in index]
-            spec.succs = [index[s] for s in graph.successors(job.name) if s in index]
-            spec.continuity = [(index[c.target], c.operation) for c in continuity.get(job.name, []) if c.target in index]
-            specs.append(spec)
+        objs = [j for j in model.jobs if j.name not in done]
+        for spec, job in zip(specs, objs, strict=True):
+            spec.type = types.get(job_type(job))
         return specs
 
     # ------------------------------------------------------------------ episode
@@ -288,6 +167,7 @@ class Simulator:
         self.rng = rng
         self.now = 0
         n = self.n
+        #: predecessors not yet done ("idle") or not yet assigned ("early")
         self.waiting_preds = [len(j.preds) for j in jobs]
         self.t0: list[int | None] = [None] * n
         self.assigned: list[Assignment | None] = [None] * n
@@ -320,16 +200,17 @@ class Simulator:
                 t0[j] = now
 
     def idle_bits(self) -> int:
-        """Robots free now, not down and not reserved by continuity."""
+        """Robots that may be committed now: not down, not reserved by continuity, and (``commit="idle"``) free."""
         bits = 0
         now = self.now
+        early = self.early
         for r in range(self.n_robots):
-            if self.free_at[r] <= now and not self.down[r] and self.reserved[r] is None:
+            if (early or self.free_at[r] <= now) and not self.down[r] and self.reserved[r] is None:
                 bits |= 1 << r
         return bits
 
     def allowed(self, j: int, opt: Option) -> bool:
-        """Continuity reservations and energy, idleness aside."""
+        """Continuity reservations, energy and dead ends, idleness aside."""
         if self.reservations[j]:
             if opt.bits & self.reservations[j] != self.reservations[j]:
                 return False
@@ -343,7 +224,9 @@ class Simulator:
             for r in opt.robots:
                 if self.reserved[r] is not None:
                     return False
-        return not self.uses_energy or self._energy_ok(j, opt)
+        if self.uses_energy and not self._energy_ok(j, opt):
+            return False
+        return not self.jobs[j].continuity or not self.dead_end(j, opt)
 
     def startable(self, j: int, opt: Option, idle: int | None = None) -> bool:
         """Can ``opt`` be assigned to job ``j`` now?"""
@@ -352,20 +235,17 @@ class Simulator:
         if self.reservations[j]:
             now = self.now
             for r in opt.robots:
-                if self.free_at[r] > now or self.down[r]:
+                if self.down[r] or (not self.early and self.free_at[r] > now):
                     return False
             return self.allowed(j, opt)
         if opt.bits & ~idle:
             return False
-        return not self.uses_energy or self._energy_ok(j, opt)
+        if self.uses_energy and not self._energy_ok(j, opt):
+            return False
+        return not self.jobs[j].continuity or not self.dead_end(j, opt)
 
     def _energy_need(self, j: int, r: int, op: str) -> float:
-        robot = self.robots[r]
-        ability = robot.ability(op)
-        need = ability.energy if ability else 0.0
-        if robot.travel_energy:
-            need += robot.travel_energy * max(0.0, self.distance(self.loc[r], self.jobs[j].start) - robot.reach)
-        return need
+        return self.instance.energy(r, op, self.loc[r], self.jobs[j])
 
     def _energy_ok(self, j: int, opt: Option) -> bool:
         for r, op in zip(opt.robots, opt.ops, strict=True):
@@ -374,14 +254,64 @@ class Simulator:
                 return False
         return True
 
+    def dead_end(self, j: int, opt: Option) -> bool:
+        """Would ``opt`` on ``j`` hold robots (continuity) that a job still to be assigned before the
+        arc's target needs, every one of its options? The target could then never be reached: a
+        certain deadlock, so the option is not offered."""
+        spec = self.jobs[j]
+        new = 0
+        for _, operation in spec.continuity:
+            for r, op in zip(opt.robots, opt.ops, strict=True):
+                if op == operation:
+                    new |= 1 << r
+        if not new:
+            return False
+        for target, _ in spec.continuity:
+            for p in self.jobs[target].preds:
+                if p == j or self.assigned[p] is not None:
+                    continue
+                held = new | sum(1 << r for r, res in enumerate(self.reserved)
+                                 if res is not None and res[0] not in (j, p))
+                if all(o.bits & held for o in self.jobs[p].options):
+                    return True
+        return False
+
     def projected_start(self, j: int, opt: Option, free: list[int] | None = None, loc: list[int] | None = None) -> int:
-        """When ``opt`` would start if assigned as soon as its robots are free (``free``; default: now)."""
+        """When ``opt`` would start if assigned now, its robots setting off when free: at ``free``
+        (default: now when idle, else their projected end); predecessors at their projected ends."""
         spec = self.jobs[j]
         now = self.now
         start = max(now, spec.release)
+        if self.early:
+            for p in spec.preds:
+                a = self.assigned[p]
+                if a is not None and a.projected_end > start:
+                    start = a.projected_end
         loc = loc or self.loc
         for r in opt.robots:
-            at = (max(free[r], now) if free is not None else now) + self.travel(r, loc[r], spec.start)
+            if free is not None:
+                depart = max(free[r], now)
+            elif self.early:
+                depart = max(self.proj_free[r], now)
+            else:
+                depart = now
+            at = depart + self.travel(r, loc[r], spec.start)
+            if at > start:
+                start = at
+        return start
+
+    def _actual_start(self, j: int, opt: Option) -> int:
+        """When ``opt`` starts in this run: the robots' actual ends and the predecessors' actual ends."""
+        if not self.early:
+            return self.projected_start(j, opt)
+        spec = self.jobs[j]
+        start = max(self.now, spec.release)
+        for p in spec.preds:
+            a = self.assigned[p]
+            if a is not None and a.end > start:
+                start = a.end
+        for r in opt.robots:
+            at = max(self.free_at[r], self.now) + self.travel(r, self.loc[r], spec.start)
             if at > start:
                 start = at
         return start
@@ -392,11 +322,12 @@ class Simulator:
 
     # ------------------------------------------------------------------ actions
     def assign(self, j: int, opt: Option, out: list[Completion] | None = None) -> Assignment:
-        """Start ``opt`` on job ``j`` (the caller checked :meth:`startable`); a job of no duration
-        completes at once (appended to ``out``)."""
+        """Commit ``opt`` to job ``j`` (the caller checked :meth:`startable`); a job of no duration
+        that starts now completes at once (appended to ``out``)."""
         spec = self.jobs[j]
         now = self.now
-        start = self.projected_start(j, opt)
+        projected_start = self.projected_start(j, opt)
+        start = self._actual_start(j, opt)
         worst = self.worst(j)
         duration = 0
         for r, op in zip(opt.robots, opt.ops, strict=True):
@@ -407,7 +338,7 @@ class Simulator:
             if ticks > duration:
                 duration = ticks
         end = start + duration
-        projected_end = start + opt.duration
+        projected_end = projected_start + opt.duration
         a = Assignment(j, opt, now, start, end, projected_end, worst, projected_end - now)
         for r, op in zip(opt.robots, opt.ops, strict=True):
             if self.uses_energy:
@@ -432,6 +363,11 @@ class Simulator:
         self.log.append(a)
         self.ready.remove(j)
         bisect.insort(self.running, (end, j))
+        if self.early:  # successors become visible once every predecessor is assigned
+            for s in spec.succs:
+                self.waiting_preds[s] -= 1
+                if self.waiting_preds[s] == 0:
+                    bisect.insort(self.ready, s)
         self._update_visible()
         if end <= now:
             self._complete_due(out)
@@ -461,6 +397,8 @@ class Simulator:
             t = self.free_at[r]
             if t > now and not self.down[r] and (best is None or t < best):
                 best = t
+        if self.early and self.running and self.running[0][0] > now and (best is None or self.running[0][0] < best):
+            best = self.running[0][0]
         return best
 
     def _complete_due(self, out: list[Completion] | None = None) -> None:
@@ -471,14 +409,15 @@ class Simulator:
             self.done[j] = True
             self.n_done += 1
             if out is not None:
-                out.append(Completion(j, end, self.t0[j]))
-            for r in self.assigned[j].option.robots:
+                out.append(Completion(j, end, self.t0[j]))  # type: ignore[arg-type]
+            for r in self.assigned[j].option.robots:  # type: ignore[union-attr]
                 if self.cur_job[r] == j:
                     self.cur_job[r] = -1
-            for s in self.jobs[j].succs:
-                self.waiting_preds[s] -= 1
-                if self.waiting_preds[s] == 0:
-                    bisect.insort(self.ready, s)
+            if not self.early:
+                for s in self.jobs[j].succs:
+                    self.waiting_preds[s] -= 1
+                    if self.waiting_preds[s] == 0:
+                        bisect.insort(self.ready, s)
             changed = True
         if changed:
             self._update_visible()
@@ -494,12 +433,36 @@ class Simulator:
             k = stop - self.now
             if self.visible:
                 # sum_{t=now}^{stop-1} sum_i (t - t0_i)
-                base = sum(self.now - self.t0[j] for j in self.visible)
+                base = sum(self.now - self.t0[j] for j in self.visible)  # type: ignore[operator]
                 out.queue_charge += k * base + len(self.visible) * k * (k - 1) // 2
             out.ticks += k
             self.now = stop
             self._complete_due(out.completed)
         return out
+
+    def deadlock_reason(self) -> str:
+        """Why nothing visible can be assigned and nothing will change: which job, which robot, what rule."""
+        names = [r.name for r in self.robots]
+        reasons = []
+        for j in self.visible or self.ready[:5]:
+            spec = self.jobs[j]
+            held = [f"`{names[r]}` (held for `{self.jobs[res[0]].name}` by continuity on `{res[1]}`)"
+                    for r, res in enumerate(self.reserved) if res is not None and res[0] != j
+                    and any(r in o.robots for o in spec.options)]
+            short = [f"`{names[r]}`" for r in range(self.n_robots) if self.capacity[r] is not None
+                     and any(r in o.robots and not self._energy_ok(j, o) for o in spec.options)]
+            why = []
+            if held:
+                why.append("robots " + ", ".join(held))
+            if short:
+                why.append("not enough energy left in " + ", ".join(short))
+            if any(self.down[r] for o in spec.options for r in o.robots):
+                why.append("robots down")
+            reasons.append(f"`{spec.name}`: " + ("; ".join(why) or "no option can be staffed"))
+        if not reasons:
+            waiting = [self.jobs[j].name for j in range(self.n) if self.assigned[j] is None][:5]
+            return "no job is ready; waiting: " + ", ".join(f"`{w}`" for w in waiting)
+        return "deadlock: " + "; ".join(reasons)
 
     # ------------------------------------------------------------------ results
     def makespan(self) -> int:
@@ -519,19 +482,3 @@ class Simulator:
         return Schedule(status="simulated" if self.finished else "partial", objective=makespan, makespan=makespan,
                         tick=tick, jobs=entries, method=method,
                         duration="mean" if self.sampled else self.timing.statistic)
-
-
-def job_type(job: ir.Job | ir.Template) -> str:
-    """The type a job is observed as: its ``type``, else its kind (``move``, ``affix``, ``task``)."""
-    if job.type:
-        return job.type
-    return getattr(job, "kind", None) or job.name
-
-
-def _signature(job: ir.Job | ir.Template):
-    return (tuple((p.name, tuple((o.operation, tuple(o.robots) if o.robots is not None else None) for o in p.operations))
-                  for p in job.plans), tuple(job.robots) if job.robots is not None else None)
-
-
-def ceil_div(a: float, b: float) -> int:
-    return int(math.ceil(a / b - 1e-9))

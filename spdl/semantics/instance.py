@@ -1,0 +1,343 @@
+"""The semantic core: one problem instance, built once from the IR, that every backend reads.
+
+An :class:`Instance` holds the rules of execution in ticks for one model (after
+a snapshot, if any), one duration statistic and one travel switch:
+
+* the **pending jobs** (not done in the model's state), in model order, with their
+  predecessors and successors among pending jobs, release and deadline in ticks,
+  start and end locations, and continuity arcs;
+* the **robots' start states**: available or down, free from which tick, where
+  they are, their energy budget;
+* **durations** (:class:`~spdl.semantics.timing.Timing`: a statistic of each
+  distribution, rounded to the nearest tick) and **travel** (rounded up; zero
+  everywhere when ``travel=False``), per robot between interned locations, with
+  a dense numpy matrix for small instances;
+* **energy** of an operation and of travel (``travel_energy * max(0, distance - reach)``);
+* **one enumeration of a job's options** — a plan and one distinct eligible
+  robot per operation — with one order (plans in model order, then robots in
+  model order per operation, as :func:`itertools.product` yields them), robots
+  that are down or could not carry on a continuity arc left out, and one cap
+  (:data:`MAX_OPTIONS`); the per-operation robot sets (:attr:`JobSpec.slots`)
+  for backends that choose robots themselves (CP-SAT, the MDP).
+
+The dispatchers, the local search, the checker, CP-SAT, the simulator behind the
+Gym environment and the MDP builder read these; none of them computes a start
+state, a travel time, an energy use or a job's options on its own.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from spdl import ir
+from spdl.semantics.timing import Timing
+from spdl.structure import eligible_robots, plan_staffable, precedence_graph
+
+#: options (plan x distinct robots) enumerated per job, for everyone who enumerates them
+MAX_OPTIONS = 2000
+#: above this many locations the dense travel matrix is not built (travel is computed per pair, memoised)
+DENSE_LOCATIONS = 2000
+
+
+@dataclass(frozen=True, slots=True)
+class Option:
+    """One way to do a job: a plan and one distinct robot per operation."""
+
+    #: the plan's index in the job's plans
+    plan: int
+    #: robot indices (into :attr:`Instance.robots`), one per operation of the plan
+    robots: tuple[int, ...]
+    #: the plan's operations, in order
+    ops: tuple[str, ...]
+    #: bit ``r`` set for every robot used
+    bits: int
+    #: ticks with the duration statistic: the longest operation (carrying included in a move job)
+    duration: int
+
+
+@dataclass(slots=True)
+class JobSpec:
+    """A pending job as the rules of execution see it (indices are positions in the job list)."""
+
+    index: int
+    name: str
+    #: the observed type's index (set by the Gym environment; ``None`` elsewhere)
+    type: int | None
+    start: int  # location id
+    end: int  # location id (the "no location" id when the job has none)
+    release: int
+    plans: list[ir.Plan]
+    #: every option up to :data:`MAX_OPTIONS`, in the one order
+    options: list[Option]
+    preds: list[int] = field(default_factory=list)
+    succs: list[int] = field(default_factory=list)
+    #: continuity arcs leaving this job: (target index, operation)
+    continuity: list[tuple[int, str]] = field(default_factory=list)
+    #: ticks of carrying the component from its start to its goal, per robot (move jobs; else empty)
+    carry: tuple[int, ...] = ()
+    #: deadline in ticks (the last tick the job may end at), if any
+    deadline: int | None = None
+    #: per plan, per operation: the robot indices that may do it (carriers only on a continuity source)
+    slots: list[list[tuple[int, ...]]] = field(default_factory=list)
+    #: whether :data:`MAX_OPTIONS` cut the enumeration short
+    capped: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class RobotStart:
+    """A robot's state when the schedule starts."""
+
+    index: int
+    name: str
+    available: bool
+    #: the first tick it is free (a snapshot's job in progress, or ``time``)
+    free: int
+    #: location id where it is
+    location: int
+    #: energy it may still use (``None``: unlimited)
+    capacity: float | None
+
+
+class Locations:
+    """Interned locations (``None``, "no location", is one too) with memoised distances."""
+
+    def __init__(self, model: ir.Model):
+        self.model = model
+        self._ids: dict[tuple | None, int] = {}
+        self.table: list[ir.Location | None] = []
+        self._distance: dict[tuple[int, int], float] = {}
+        self.none = self.id(None)
+
+    def id(self, loc: ir.Location | None) -> int:
+        key = None if loc is None else (loc.point, tuple(loc.coords))
+        found = self._ids.get(key)
+        if found is None:
+            found = self._ids[key] = len(self.table)
+            self.table.append(loc)
+        return found
+
+    def coords_id(self, coords: tuple[float, ...]) -> int:
+        """The id of a location given by coordinates only (a sampled scenario job)."""
+        found = self._ids.get((None, coords))
+        return found if found is not None else self.id(ir.Location(coords=coords))
+
+    def __len__(self) -> int:
+        return len(self.table)
+
+    def distance(self, a: int, b: int) -> float:
+        key = (a, b)
+        d = self._distance.get(key)
+        if d is None:
+            if len(self._distance) > 1_000_000:
+                self._distance.clear()
+            d = self._distance[key] = self.model.distance(self.table[a], self.table[b])
+        return d
+
+
+class Instance:
+    """The rules of execution for one model, snapshot, duration statistic and travel switch."""
+
+    def __init__(self, model: ir.Model, statistic: str = "mean", *, tick: float | None = None, travel: bool = True,
+                 max_options: int = MAX_OPTIONS):
+        self.model = model
+        self.timing = Timing(model, statistic, tick)
+        self.tick: float = float(self.timing.tick)  # type: ignore[arg-type]
+        self.statistic = statistic
+        self.travel_on = travel
+        self.max_options = max_options
+        self.locations = Locations(model)
+        self._travel: dict[tuple[int, int, int], int] = {}
+        state = model.state.robots
+        self.robot_objs: list[ir.Robot] = list(model.robots)
+        self.robot_index = {r.name: i for i, r in enumerate(self.robot_objs)}
+        starts = []
+        for i, r in enumerate(self.robot_objs):
+            rs = state.get(r.name, ir.RobotState())
+            capacity = rs.energy if rs.energy is not None else r.energy_capacity
+            starts.append(RobotStart(i, r.name, rs.available, self.timing.ticks(rs.busy_until),
+                                     self.locations.id(rs.location or r.location), capacity))
+        self.robots: tuple[RobotStart, ...] = tuple(starts)
+        #: indices of the robots that are not down
+        self.available: tuple[int, ...] = tuple(r.index for r in starts if r.available)
+        self.uses_energy = any(r.capacity is not None for r in starts)
+        self._durations = {(i, a.operation): self.timing.duration(r.name, a.operation)
+                           for i, r in enumerate(self.robot_objs) for a in r.abilities}
+        self._carriers: dict[tuple[str, str], set[str]] = {}
+        self._option_cache: dict = {}
+        self._staffable: dict = {}
+        done = set(model.state.jobs_done)
+        self.job_objs: list[ir.Job] = [j for j in model.jobs if j.name not in done]
+        self.jobs: list[JobSpec] = self._specs(model, self.job_objs)
+        self.job_index = {j.name: j.index for j in self.jobs}
+        #: continuity arcs between pending jobs: (source index, target index, operation)
+        self.continuity: list[tuple[int, int, str]] = [(j.index, t, op) for j in self.jobs for t, op in j.continuity]
+
+    # ------------------------------------------------------------------ robots and time
+    @property
+    def n_robots(self) -> int:
+        return len(self.robots)
+
+    def duration(self, robot: int, operation: str) -> int | None:
+        """Ticks ``robot`` takes for ``operation`` (no carrying); ``None`` when it cannot."""
+        return self._durations.get((robot, operation))
+
+    def travel(self, robot: int, a: int, b: int) -> int:
+        """Ticks for ``robot`` from location ``a`` to ``b`` (rounded up; 0 when travel is off)."""
+        if not self.travel_on or a == b:
+            return 0
+        key = (robot, a, b)
+        t = self._travel.get(key)
+        if t is None:
+            if len(self._travel) > 1_000_000:
+                self._travel.clear()
+            r = self.robot_objs[robot]
+            t = self._travel[key] = self.timing.travel(r.name, self.locations.table[a], self.locations.table[b])
+        return t
+
+    def travel_matrix(self, robot: int) -> np.ndarray:
+        """Travel ticks between every pair of interned locations for ``robot`` (small instances only)."""
+        n = len(self.locations)
+        if n > DENSE_LOCATIONS:
+            raise ValueError(f"{n} locations: too many for a dense travel matrix (at most {DENSE_LOCATIONS})")
+        out = np.zeros((n, n), dtype=np.int64)
+        for a in range(n):
+            for b in range(n):
+                if a != b:
+                    out[a, b] = self.travel(robot, a, b)
+        return out
+
+    def distance(self, a: int, b: int) -> float:
+        return self.locations.distance(a, b)
+
+    def travel_energy(self, robot: int, a: int, b: int) -> float:
+        """Energy ``robot`` uses to go from ``a`` to ``b``: per distance beyond its reach."""
+        r = self.robot_objs[robot]
+        if not r.travel_energy:
+            return 0.0
+        return r.travel_energy * max(0.0, self.distance(a, b) - r.reach)
+
+    def op_energy(self, robot: int, operation: str) -> float:
+        ability = self.robot_objs[robot].ability(operation)
+        return ability.energy if ability is not None else 0.0
+
+    def energy(self, robot: int, operation: str, origin: int, job: JobSpec) -> float:
+        """Energy of doing ``operation`` in ``job`` after travelling there from ``origin``."""
+        return self.op_energy(robot, operation) + self.travel_energy(robot, origin, job.start)
+
+    def ticks(self, time: float) -> int:
+        return self.timing.ticks(time)
+
+    def time(self, ticks: int) -> float:
+        return ticks * self.tick
+
+    def deadline_ticks(self, deadline: float | None) -> int | None:
+        return None if deadline is None else int(math.floor(deadline / self.tick + 1e-9))
+
+    # ------------------------------------------------------------------ options
+    def carriers(self, target: ir.Job | ir.Template, operation: str) -> set[str]:
+        """Robots that may do ``operation`` in ``target`` (a continuity's carriers)."""
+        key = (target.name, operation)
+        found = self._carriers.get(key)
+        if found is None:
+            found = self._carriers[key] = {r for p in target.plans for o in p.operations if o.operation == operation
+                                           for r in eligible_robots(self.model, target, o)}
+        return found
+
+    def slots_for(self, job: ir.Job | ir.Template, carriers: dict[str, set[str]] | None = None) -> list[list[tuple[int, ...]]]:
+        """Per plan, per operation: the available robots that may do it (only carriers where the
+        operation is a continuity's source); an unstaffable plan gets empty slots."""
+        available = [self.robot_objs[i] for i in self.available]
+        out = []
+        for plan in job.plans:
+            if not plan_staffable(self.model, job, plan, self._staffable, robots=available):
+                out.append([() for _ in plan.operations])
+                continue
+            slots = []
+            for op in plan.operations:
+                names = eligible_robots(self.model, job, op, available)
+                if carriers and op.operation in carriers:
+                    allowed = carriers[op.operation]
+                    names = [n for n in names if n in allowed]
+                slots.append(tuple(self.robot_index[n] for n in names))
+            out.append(slots)
+        return out
+
+    def options_for(self, job: ir.Job | ir.Template, slots: list[list[tuple[int, ...]]],
+                    carry: tuple[int, ...] = ()) -> tuple[list[Option], bool]:
+        """The options of a job with these slots: ``(options, capped)``."""
+        options: list[Option] = []
+        durations = self._durations
+        for p, plan in enumerate(job.plans):
+            ops = tuple(op.operation for op in plan.operations)
+            for combo in itertools.product(*slots[p]):
+                if len(set(combo)) != len(combo):
+                    continue
+                if len(options) >= self.max_options:
+                    return options, True
+                duration = max((durations[(r, o)] + (carry[r] if carry else 0) for r, o in zip(combo, ops, strict=True)),
+                               default=0)
+                options.append(Option(p, combo, ops, sum(1 << r for r in combo), duration))
+        return options, False
+
+    def template_options(self, template: ir.Template | ir.Job) -> list[Option]:
+        """Options of a scenario template (no continuity, no carrying), memoised by its signature."""
+        key = _signature(template)
+        found = self._option_cache.get(key)
+        if found is None:
+            found = self._option_cache[key] = self.options_for(template, self.slots_for(template))[0]
+        return found
+
+    def specs_for(self, project: ir.Model) -> list[JobSpec]:
+        """The pending jobs of ``project`` — another set of jobs for the same robots (a sampled
+        project of a scenario) — interned in this instance's locations."""
+        done = set(project.state.jobs_done)
+        return self._specs(project, [j for j in project.jobs if j.name not in done])
+
+    def _specs(self, model: ir.Model, jobs: list[ir.Job]) -> list[JobSpec]:
+        index = {j.name: i for i, j in enumerate(jobs)}
+        graph = precedence_graph(model)
+        continuity: dict[str, list[ir.Continuity]] = {}
+        for c in model.continuity:
+            continuity.setdefault(c.source, []).append(c)
+        by_name = {j.name: j for j in model.jobs}
+        specs = []
+        for i, job in enumerate(jobs):
+            carriers: dict[str, set[str]] = {}
+            for c in continuity.get(job.name, []):
+                allowed = self.carriers(by_name[c.target], c.operation)
+                carriers[c.operation] = carriers[c.operation] & allowed if c.operation in carriers else set(allowed)
+            start, end = self.locations.id(job.start), self.locations.id(job.end)
+            carry: tuple[int, ...] = ()
+            if job.kind == "move":
+                carry = tuple(self.travel(r, start, end) for r in range(self.n_robots))
+            key = _signature(job) if not carriers and not carry else None
+            slots = self.slots_for(job, carriers)
+            cached = self._option_cache.get(("job", key)) if key is not None else None
+            if cached is None:
+                cached = self.options_for(job, slots, carry)
+                if key is not None:
+                    self._option_cache[("job", key)] = cached
+            options, capped = cached
+            spec = JobSpec(i, job.name, None, start, end, self.timing.ticks(job.release), job.plans, options,
+                           carry=carry, deadline=self.deadline_ticks(job.deadline), slots=slots, capped=capped)
+            spec.preds = [index[p] for p in graph.predecessors(job.name) if p in index]
+            spec.succs = [index[s] for s in graph.successors(job.name) if s in index]
+            spec.continuity = [(index[c.target], c.operation) for c in continuity.get(job.name, []) if c.target in index]
+            specs.append(spec)
+        return specs
+
+
+def job_type(job: ir.Job | ir.Template) -> str:
+    """The type a job is observed as: its ``type``, else its kind (``move``, ``affix``, ``task``)."""
+    if job.type:
+        return job.type
+    return getattr(job, "kind", None) or job.name
+
+
+def _signature(job: ir.Job | ir.Template):
+    return (tuple((p.name, tuple((o.operation, tuple(o.robots) if o.robots is not None else None) for o in p.operations))
+                  for p in job.plans), tuple(job.robots) if job.robots is not None else None)
