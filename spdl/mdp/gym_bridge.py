@@ -159,9 +159,10 @@ def _integral(ability: ir.Ability, tick: float) -> bool:
 
 def _table(d: dist.Distribution) -> list[tuple[float, float]] | None:
     """``[(value, probability)]`` as the env samples ``d``, or None for a continuous distribution."""
-    if isinstance(d, dist.Discrete):
-        total = float(sum(d.probabilities))
-        return [(float(v), float(q) / total) for v, q in zip(d.values, d.probabilities, strict=True) if q > 0]
+    atoms = d.atoms()  # a constant or a table
+    if atoms is not None:
+        total = float(sum(q for _, q in atoms))
+        return [(float(v), float(q) / total) for v, q in atoms if q > 0]
     if d.is_deterministic:
         return [(float(d.sample(np.random.default_rng(0))), 1.0)]
     return None
