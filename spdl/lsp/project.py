@@ -8,12 +8,17 @@ document's diagnostics, index and model come from its root's compilation, so
 ``include/truss_common.spd`` open beside ``truss.spd`` is checked as part of the truss
 model (no "unused" warnings of its own), and names resolve across the include.
 
-Compilation is lazy: an edit marks the affected roots stale; publishing
-diagnostics or answering a request compiles them first.
+Compilation is lazy: an edit marks the affected roots stale. The server
+compiles them off its message loop: :meth:`Project.next_job` snapshots what a
+root reads (a :class:`Job`), the job runs in a worker thread, and
+:meth:`Project.install` keeps its result only if none of those inputs changed
+meanwhile (a newer version supersedes it). :meth:`Project.refresh` and
+:meth:`Project.analysis` do the same in the caller's thread, for tests and tools.
 """
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 from dataclasses import dataclass, field
@@ -72,6 +77,22 @@ class Analysis:
     compilation: Compilation
     encoding: str = UTF16
     _tables: dict[str, LineTable] = field(default_factory=dict)
+    #: the caches the features read are built (:meth:`prepare`)
+    ready: bool = False
+
+    def prepare(self) -> None:
+        """Build the caches the features read (index, objects, line tables), in a worker thread.
+
+        They go straight into the instance dictionary: Python 3.11's ``cached_property``
+        holds one lock per property for *every* instance, so building another analysis's
+        index through it would make the message loop wait on this thread."""
+        cls = type(self)
+        for name in ("index", "objects", "instances"):
+            if name not in self.__dict__:
+                self.__dict__[name] = getattr(cls, name).func(self)
+        for path in self.files:
+            self.lines(path)
+        self.ready = True
 
     @property
     def files(self) -> dict[str, ast.File]:
@@ -124,12 +145,47 @@ class Analysis:
         return out
 
 
+def _open_text(texts: dict[str, str], path: str) -> str | None:
+    text = texts.get(path)
+    return texts.get(os.path.normpath(path)) if text is None and not path.startswith("<") else text
+
+
+@dataclass
+class Job:
+    """One root to compile, with every input it was planned from (safe to run in another thread)."""
+
+    root: str
+    #: the root's epoch when planned: an edit since makes the result stale
+    epoch: int
+    #: every open document's text when planned (an include that is open is read from here)
+    texts: dict[str, str]
+    encoding: str = UTF16
+
+    def read(self, path: str) -> str:
+        text = _open_text(self.texts, path)
+        return text if text is not None else Path(path).read_text(encoding="utf-8")
+
+    def run(self) -> Analysis:
+        text = self.read(self.root)
+        try:
+            compilation = compile_source(text, self.root, self.read)
+        except Exception as error:  # a bug in spdl: say so in the file and keep serving
+            logger.exception("compiling %s failed", self.root)
+            compilation = _failed(self.root, text, error)
+        return Analysis(self.root, compilation, self.encoding)
+
+
 class Project:
     def __init__(self, encoding: str = UTF16):
         self.encoding = encoding
         self.documents: dict[str, Document] = {}
         self.analyses: dict[str, Analysis] = {}
         self.stale: set[str] = set()
+        #: root → when it was last marked stale (a :class:`Job` planned before is superseded)
+        self.epoch: dict[str, int] = {}
+        self._clock = itertools.count(1)
+        #: root → its latest analysis whose caches are built (what requests read while a newer one prepares)
+        self.ready: dict[str, Analysis] = {}
         #: uris diagnostics were published to
         self.published: set[str] = set()
 
@@ -148,10 +204,12 @@ class Project:
         self.documents.pop(path, None)
         owners = self._owners(path)
         self.analyses.pop(path, None)
+        self.ready.pop(path, None)
         self.stale.discard(path)
-        self.stale.update(owners)  # they read it from disk again
+        self.epoch[path] = next(self._clock)  # a check of it in flight is void
+        self._mark(owners)  # they read it from disk again
         # the documents it owned are roots now
-        self.stale.update(p for p in self.documents if p not in self.analyses and not self._owners(p))
+        self._mark(p for p in self.documents if p not in self.analyses and p not in self.stale and not self._owners(p))
         return path
 
     def saved(self, uri: str) -> str:
@@ -175,45 +233,83 @@ class Project:
 
     def _touch(self, path: str) -> None:
         owners = self._owners(path)
-        self.stale.update(owners or {path})
+        self._mark(owners or {path})
         if path in self.analyses:
-            self.stale.add(path)
+            self._mark({path})
+
+    def _mark(self, roots) -> None:
+        for root in list(roots):
+            self.stale.add(root)
+            self.epoch[root] = next(self._clock)
 
     # compiling ------------------------------------------------------------------
+    def job(self, root: str) -> Job:
+        texts = {path: doc.text for path, doc in self.documents.items()}
+        return Job(root, self.epoch.get(root, 0), texts, self.encoding)
+
+    def next_job(self) -> Job | None:
+        """The next stale root to compile (dropping stale roots that are no document any more)."""
+        for root in sorted(self.stale):
+            if root in self.documents or root in self.analyses:
+                return self.job(root)
+            self.stale.discard(root)
+        return None
+
+    def superseded(self, job: Job) -> bool:
+        """Whether an edit (or a close) since ``job`` was planned makes its result useless."""
+        return self.epoch.get(job.root, 0) != job.epoch or job.root not in self.documents
+
+    def install(self, job: Job, analysis: Analysis) -> set[str]:
+        """Keep ``analysis`` unless what it read changed since ``job`` was planned (then the root
+        stays stale); settle the roots. Return the roots compiled that are still roots."""
+        if self.superseded(job) or job.root not in self.stale:
+            return set()
+        for path in {job.root, *analysis.files}:
+            doc = self.documents.get(path) or (None if path.startswith("<") else self.documents.get(os.path.normpath(path)))
+            if (doc.text if doc is not None else None) != _open_text(job.texts, path):
+                return set()  # an include was opened, changed or closed meanwhile
+        self.analyses[job.root] = analysis
+        self.stale.discard(job.root)
+        return self._settle({job.root})
+
     def compile(self, root: str) -> Analysis:
-        doc = self.documents.get(root)
-        text = doc.text if doc is not None else self.read(root)
-        try:
-            compilation = compile_source(text, root, self.read)
-        except Exception as error:  # a bug in spdl: say so in the file and keep serving
-            logger.exception("compiling %s failed", root)
-            compilation = _failed(root, text, error)
-        analysis = Analysis(root, compilation, self.encoding)
+        """Compile ``root`` now, in this thread."""
+        self._mark({root})
+        job = self.job(root)
+        analysis = job.run()
         self.analyses[root] = analysis
         self.stale.discard(root)
         return analysis
 
-    def refresh(self) -> set[str]:
-        """Compile the stale roots, settle who owns which open document; return the roots compiled."""
-        compiled: set[str] = set()
-        for _ in range(len(self.documents) + 2):
-            for root in sorted(self.stale):
-                if root in self.documents or root in self.analyses:
-                    self.compile(root)
-                    compiled.add(root)
-                else:
-                    self.stale.discard(root)
-            # an open document included by another root is no root of its own
-            for root in list(self.analyses):
-                if self._owners(root) or root not in self.documents:
-                    del self.analyses[root]
-                    compiled.discard(root)
-            # an open document nobody includes (any more) is a root
-            orphans = {p for p in self.documents if p not in self.analyses and not self._owners(p)}
-            if not orphans:
-                break
-            self.stale.update(orphans)
+    def _settle(self, compiled: set[str]) -> set[str]:
+        # an open document included by another root is no root of its own
+        for root in list(self.analyses):
+            if self._owners(root) or root not in self.documents:
+                del self.analyses[root]
+                self.ready.pop(root, None)
+                compiled.discard(root)
+        # an open document nobody includes (any more) is a root
+        self._mark(p for p in self.documents if p not in self.analyses and p not in self.stale and not self._owners(p))
         return compiled
+
+    def refresh(self) -> set[str]:
+        """Compile the stale roots in this thread, settle who owns which open document; return the roots compiled."""
+        compiled: set[str] = set()
+        for _ in range(4 * (len(self.documents) + 2)):
+            job = self.next_job()
+            if job is None:
+                break
+            analysis = job.run()
+            self.analyses[job.root] = analysis
+            self.stale.discard(job.root)
+            compiled.add(job.root)
+            self._settle(compiled)
+        return compiled
+
+    def current(self, path: str) -> Analysis | None:
+        """The analysis a document's features read now, without compiling: its root's newest."""
+        owners = sorted(self._owners(path))
+        return self.analyses.get(owners[0] if owners else path)
 
     def analysis(self, path: str) -> Analysis | None:
         """The compilation a document's features read (its root's), up to date."""

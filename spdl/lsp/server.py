@@ -1,17 +1,44 @@
 """The language server (``spdl lsp``): pygls over stdio.
 
 Handlers are thin: they convert positions, ask the :class:`~spdl.lsp.project.Project`
-for the analysis of the document (compiling what an edit made stale) and call
-the feature functions. Diagnostics are published after every open, change and
-save, for every file of the affected models (an open include gets its own);
-a file whose diagnostics went away gets an empty list.
+for the analysis of the document and call the feature functions.
+
+Checks run off the message loop, so that hover, completion and the rest answer
+while a big model compiles. An open, save or close schedules a check at once,
+a change :data:`DEBOUNCE` seconds after the last one. One root compiles at a
+time, in a worker thread; a newer version of what it reads *supersedes* it: the
+check is cancelled (an exception raised in the worker thread) and its result,
+should it still arrive, is dropped, so diagnostics are never published for an
+older version than the one the editor holds. Diagnostics are published for every
+file of the model compiled (an open include gets its own); a file whose
+diagnostics went away gets an empty list. After publishing, the worker builds
+the caches the features read; until that is done, requests answer from the
+previous analysis (or wait for it, when there is none).
+
+Read-only requests (hover, definition, references, highlights, completion)
+answer at once from the latest checked analysis, which may be a few keystrokes
+old; those whose answer the editor applies or keeps (rename, prepare rename,
+document symbols) first wait for the check of the current text. Formatting runs
+in a thread of its own.
+
+The stdio reader is :class:`~spdl.lsp.framing.FrameReader`: a frame with a
+wrong ``Content-Length``, a malformed header, a body over 64 MiB or one that is
+not JSON is logged to standard error and dropped, and reading resumes at the
+next header.
 """
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
+import ctypes
+import json
 import logging
 import os
 import sys
+import threading
+from collections.abc import Callable
+from typing import BinaryIO, TypeVar
 
 from lsprotocol import types
 from pygls.exceptions import JsonRpcException
@@ -19,36 +46,224 @@ from pygls.lsp.server import LanguageServer
 
 from spdl import __version__
 from spdl.lsp import completion, features, hover
+from spdl.lsp.framing import FrameReader
 from spdl.lsp.positions import LineTable, encoding_name
-from spdl.lsp.project import Analysis, Project, uri_to_path
+from spdl.lsp.project import Analysis, Job, Project, uri_to_path
 
 logger = logging.getLogger(__name__)
 
 #: LSP's RequestFailed: the request was valid but the server refuses it (a bad rename)
 REQUEST_FAILED = -32803
+#: seconds after the last change before a check starts (typing does not start one per key)
+DEBOUNCE = 0.25
+#: seconds a request that needs the current text's analysis waits for it, at most
+SETTLE_TIMEOUT = 60.0
+#: bytes read from standard input at a time
+READ_SIZE = 65536
+
+T = TypeVar("T")
+
+
+class CheckCancelled(BaseException):
+    """Raised inside a worker thread whose check was superseded (a BaseException: no
+    ``except Exception`` of the front end swallows it)."""
+
+
+def _raise_in_thread(thread_id: int, exc: type[BaseException] | None) -> None:
+    """Arm (or with ``None`` disarm) an exception in another thread, raised at its next bytecode."""
+    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(thread_id), ctypes.py_object(exc) if exc else None)
+
+
+def _resolve(future: asyncio.Future, value: object) -> None:
+    if not future.done():
+        future.set_result(value)
+
+
+def _fail(future: asyncio.Future, error: BaseException) -> None:
+    if not future.done():
+        future.set_exception(error)
+
+
+class _Stdout:
+    """pygls's writer interface over standard output."""
+
+    def __init__(self, stream: BinaryIO) -> None:
+        self.stream = stream
+
+    def write(self, data: bytes) -> None:
+        self.stream.write(data)
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.stream.close()
+
+
+class _Running:
+    """The check in the worker thread, and what cancelling it needs."""
+
+    def __init__(self, job: Job) -> None:
+        self.job = job
+        self.thread_id: int | None = None
+        self.cancelled = False
 
 
 class SpdlLanguageServer(LanguageServer):
     def __init__(self) -> None:
         super().__init__("spdl", __version__, text_document_sync_kind=types.TextDocumentSyncKind.Full)
         self.project = Project()
+        self._due = 0.0  # loop time at which the next check may start
+        self._wake: asyncio.Event | None = None
+        self._idle: asyncio.Event | None = None
+        self._checker: asyncio.Task | None = None
+        self._running: _Running | None = None
+        self._running_lock = threading.Lock()  # between cancelling (loop) and finishing (worker)
+        self._preparing: tuple[Analysis, asyncio.Future] | None = None
 
     # helpers -------------------------------------------------------------------
     def setup_encoding(self) -> None:
         self.project.encoding = encoding_name(self.workspace.position_encoding)
 
-    def analysis(self, uri: str) -> tuple[str, Analysis | None]:
+    async def analysis(self, uri: str) -> tuple[str, Analysis | None]:
+        """The latest checked analysis of ``uri``'s model, without waiting for a check in flight."""
         path = uri_to_path(uri)
-        return path, self.project.analysis(path)
+        analysis = self.project.current(path)
+        if analysis is None or analysis.ready:
+            return path, analysis
+        if self._preparing is not None and self._preparing[0] is analysis:
+            # its diagnostics are out, its caches almost: waiting beats an older answer
+            await asyncio.wait([self._preparing[1]], timeout=SETTLE_TIMEOUT)
+        if analysis.ready:
+            return path, analysis
+        return path, self.project.ready.get(analysis.root)
+
+    async def settled(self, uri: str) -> tuple[str, Analysis | None]:
+        """The analysis of ``uri``'s current text: wait for the checks scheduled or running."""
+        if self._idle is not None:
+            with contextlib.suppress(TimeoutError):
+                await asyncio.wait_for(self._idle.wait(), SETTLE_TIMEOUT)
+        return await self.analysis(uri)
 
     def where(self, analysis: Analysis, path: str, position: types.Position) -> tuple[int, int]:
         return analysis.lines(path).to_spdl(position)
 
-    def publish(self) -> None:
-        """Compile what is stale and publish the diagnostics of every file of the models compiled;
-        a file no model reports on any more gets an empty list."""
+    async def in_thread(self, fn: Callable[[], T]) -> T:
+        """Run ``fn`` in a daemon thread (one that never holds up the server's exit)."""
+        loop = asyncio.get_running_loop()
+        future: asyncio.Future = loop.create_future()
+
+        def work() -> None:
+            try:
+                result = fn()
+            except BaseException as error:  # noqa: BLE001 - handed to the awaiting request
+                loop.call_soon_threadsafe(_fail, future, error)
+            else:
+                loop.call_soon_threadsafe(_resolve, future, result)
+
+        threading.Thread(target=work, name="spdl-lsp-request", daemon=True).start()
+        return await future
+
+    # checking --------------------------------------------------------------------
+    def schedule(self, delay: float = 0.0) -> None:
+        """Check what is stale ``delay`` seconds from now (a later call moves the time), and
+        cancel a check that an edit made useless."""
+        loop = asyncio.get_running_loop()
+        if self._wake is None or self._idle is None:
+            self._wake, self._idle = asyncio.Event(), asyncio.Event()
+        self._due = loop.time() + delay
+        self._idle.clear()
+        self._wake.set()
+        if self._checker is None or self._checker.done():
+            self._checker = loop.create_task(self._check_loop())
+        self.cancel_superseded()
+
+    def cancel_superseded(self) -> None:
+        running = self._running
+        if running is not None and self.project.superseded(running.job):
+            self._cancel(running)
+            logger.info("cancelled the check of %s: a newer version supersedes it", running.job.root)
+
+    def _cancel(self, running: _Running) -> None:
+        with self._running_lock:
+            if running.cancelled:
+                return
+            running.cancelled = True
+            if running.thread_id is not None:
+                _raise_in_thread(running.thread_id, CheckCancelled)
+
+    async def _check_loop(self) -> None:
+        assert self._wake is not None and self._idle is not None
+        loop = asyncio.get_running_loop()
+        while True:
+            await self._wake.wait()
+            self._wake.clear()
+            while (wait := self._due - loop.time()) > 0:
+                await asyncio.sleep(wait)  # debounce: a change during the sleep moves _due
+            try:
+                job = self.project.next_job()
+                if job is None:
+                    self.publish(set())  # what a close took away
+                    if not self._wake.is_set():
+                        self._idle.set()
+                    continue
+                await self._check(job)
+            except Exception:  # keep checking whatever went wrong with one model
+                logger.exception("checking failed")
+            self._wake.set()  # more roots may be stale
+
+    async def _check(self, job: Job) -> None:
+        """Compile ``job`` in a worker thread, install and publish it, then let the worker prepare it."""
+        loop = asyncio.get_running_loop()
+        compiled: asyncio.Future = loop.create_future()
+        prepared: asyncio.Future = loop.create_future()
+        running = _Running(job)
+
+        def work() -> None:
+            try:
+                try:
+                    with self._running_lock:
+                        running.thread_id = threading.get_ident()
+                        if running.cancelled:
+                            raise CheckCancelled
+                    analysis = job.run()
+                    loop.call_soon_threadsafe(_resolve, compiled, analysis)
+                    analysis.prepare()
+                    loop.call_soon_threadsafe(_resolve, prepared, True)
+                finally:
+                    with self._running_lock:
+                        running.thread_id = None
+                        _raise_in_thread(threading.get_ident(), None)  # disarm one that came late
+            except CheckCancelled:
+                pass
+            except BaseException:  # noqa: BLE001 - logged; the loop goes on
+                logger.exception("checking %s failed", job.root)
+            finally:
+                loop.call_soon_threadsafe(_resolve, compiled, None)
+                loop.call_soon_threadsafe(_resolve, prepared, False)
+
+        self._running = running
+        threading.Thread(target=work, name="spdl-lsp-check", daemon=True).start()
+        try:
+            analysis = await compiled
+            if analysis is None:
+                return
+            roots = self.project.install(job, analysis)
+            if job.root not in roots:  # superseded, or no root any more: no use preparing it
+                self._cancel(running)
+                self.publish(set())
+                return
+            self.publish(roots)
+            self._preparing = (analysis, prepared)
+            if await prepared and self.project.analyses.get(job.root) is analysis:
+                self.project.ready[job.root] = analysis
+        finally:
+            await prepared
+            self._preparing = None
+            self._running = None
+
+    def publish(self, compiled: set[str]) -> None:
+        """Publish the diagnostics of every file of the models ``compiled``; a file no model
+        reports on any more gets an empty list."""
         project = self.project
-        compiled = project.refresh()
         current = {project.uri(path): (path, analysis, diagnostics)
                    for path, (analysis, diagnostics) in project.diagnostics().items()}
         sent: dict[str, list[types.Diagnostic]] = {}
@@ -69,6 +284,70 @@ class SpdlLanguageServer(LanguageServer):
             if uri in current:
                 project.published.add(uri)
 
+    # transport -------------------------------------------------------------------
+    def start_io(self, stdin: BinaryIO | None = None, stdout: BinaryIO | None = None) -> None:
+        """Serve over stdio with :class:`FrameReader` (pygls's reader stalls for good on a bad frame)."""
+        self._stop_event = threading.Event()
+        self.protocol.set_writer(_Stdout(stdout or sys.stdout.buffer))
+        try:
+            asyncio.run(self._serve(stdin or sys.stdin.buffer))
+        except BrokenPipeError:
+            logger.error("the connection to the client is lost; shutting down")
+        except (KeyboardInterrupt, SystemExit):
+            pass
+        finally:
+            self.shutdown()
+
+    async def _serve(self, stdin: BinaryIO) -> None:
+        loop = asyncio.get_running_loop()
+        chunks: asyncio.Queue[bytes] = asyncio.Queue()
+
+        def pump() -> None:  # a daemon thread: a read blocked on stdin never holds up the exit
+            try:  # the file descriptor: a daemon thread blocked inside BufferedReader.read aborts the exit
+                fd = stdin.fileno()
+                read: Callable[[int], bytes] = lambda n: os.read(fd, n)  # noqa: E731
+            except (AttributeError, OSError, ValueError):
+                read = getattr(stdin, "read1", stdin.read)
+            while True:
+                try:
+                    chunk = read(READ_SIZE)
+                except (OSError, ValueError):
+                    chunk = b""
+                loop.call_soon_threadsafe(chunks.put_nowait, chunk)
+                if not chunk:
+                    return
+
+        threading.Thread(target=pump, name="spdl-lsp-stdin", daemon=True).start()
+        frames = FrameReader()
+        assert self._stop_event is not None
+        while not self._stop_event.is_set():
+            chunk = await chunks.get()
+            if not chunk:
+                if frames.pending:
+                    logger.error("standard input ended inside a message (%d bytes dropped)", frames.pending)
+                break
+            for body in frames.feed(chunk):
+                self._dispatch(body, frames)
+
+    def _dispatch(self, body: bytes, frames: FrameReader) -> None:
+        try:
+            message = json.loads(body, object_hook=self.protocol.structure_message)
+        except ValueError as error:
+            logger.error("dropped a message that is not JSON (%s): %.80r", error, body)
+            frames.recover(body)
+            return
+        except Exception:
+            logger.exception("dropped a message that is no valid JSON-RPC: %.80r", body)
+            return
+        if not hasattr(message, "jsonrpc"):
+            logger.error("dropped a message that is no JSON-RPC object: %.80r", body)
+            return
+        try:
+            self.protocol.handle_message(message)
+        except Exception as error:
+            logger.exception("unable to handle a message")
+            self.report_server_error(error, JsonRpcException)
+
 
 server = SpdlLanguageServer()
 
@@ -78,12 +357,19 @@ def initialized(ls: SpdlLanguageServer, params: types.InitializedParams) -> None
     ls.setup_encoding()
 
 
+@server.feature(types.SHUTDOWN)
+def on_shutdown(ls: SpdlLanguageServer, params: None) -> None:
+    """Free the CPU at once: nobody waits for a check any more."""
+    if ls._running is not None:
+        ls._cancel(ls._running)
+
+
 @server.feature(types.TEXT_DOCUMENT_DID_OPEN)
 def did_open(ls: SpdlLanguageServer, params: types.DidOpenTextDocumentParams) -> None:
     ls.setup_encoding()
     doc = params.text_document
     ls.project.open(doc.uri, doc.text, doc.version)
-    ls.publish()
+    ls.schedule()
 
 
 @server.feature(types.TEXT_DOCUMENT_DID_CHANGE)
@@ -91,7 +377,7 @@ def did_change(ls: SpdlLanguageServer, params: types.DidChangeTextDocumentParams
     # full sync: the last change holds the whole text
     text = ls.workspace.get_text_document(params.text_document.uri).source
     ls.project.change(params.text_document.uri, text, params.text_document.version)
-    ls.publish()
+    ls.schedule(DEBOUNCE)
 
 
 @server.feature(types.TEXT_DOCUMENT_DID_SAVE, types.SaveOptions(include_text=True))
@@ -102,34 +388,34 @@ def did_save(ls: SpdlLanguageServer, params: types.DidSaveTextDocumentParams) ->
         ls.project.change(params.text_document.uri, params.text, doc.version)
     else:
         ls.project.saved(params.text_document.uri)
-    ls.publish()
+    ls.schedule()
 
 
 @server.feature(types.TEXT_DOCUMENT_DID_CLOSE)
 def did_close(ls: SpdlLanguageServer, params: types.DidCloseTextDocumentParams) -> None:
     ls.project.close(params.text_document.uri)
-    ls.publish()
+    ls.schedule()
 
 
 @server.feature(types.TEXT_DOCUMENT_HOVER)
-def on_hover(ls: SpdlLanguageServer, params: types.HoverParams) -> types.Hover | None:
-    path, analysis = ls.analysis(params.text_document.uri)
+async def on_hover(ls: SpdlLanguageServer, params: types.HoverParams) -> types.Hover | None:
+    path, analysis = await ls.analysis(params.text_document.uri)
     if analysis is None:
         return None
     return hover.hover(analysis, path, *ls.where(analysis, path, params.position))
 
 
 @server.feature(types.TEXT_DOCUMENT_DEFINITION)
-def on_definition(ls: SpdlLanguageServer, params: types.DefinitionParams) -> list[types.Location] | None:
-    path, analysis = ls.analysis(params.text_document.uri)
+async def on_definition(ls: SpdlLanguageServer, params: types.DefinitionParams) -> list[types.Location] | None:
+    path, analysis = await ls.analysis(params.text_document.uri)
     if analysis is None:
         return None
     return features.definition(analysis, path, *ls.where(analysis, path, params.position), ls.project.uri)
 
 
 @server.feature(types.TEXT_DOCUMENT_REFERENCES)
-def on_references(ls: SpdlLanguageServer, params: types.ReferenceParams) -> list[types.Location] | None:
-    path, analysis = ls.analysis(params.text_document.uri)
+async def on_references(ls: SpdlLanguageServer, params: types.ReferenceParams) -> list[types.Location] | None:
+    path, analysis = await ls.analysis(params.text_document.uri)
     if analysis is None:
         return None
     line, column = ls.where(analysis, path, params.position)
@@ -137,18 +423,17 @@ def on_references(ls: SpdlLanguageServer, params: types.ReferenceParams) -> list
 
 
 @server.feature(types.TEXT_DOCUMENT_DOCUMENT_HIGHLIGHT)
-def on_highlight(ls: SpdlLanguageServer, params: types.DocumentHighlightParams) -> list[types.DocumentHighlight] | None:
-    path, analysis = ls.analysis(params.text_document.uri)
+async def on_highlight(ls: SpdlLanguageServer, params: types.DocumentHighlightParams) -> list[types.DocumentHighlight] | None:
+    path, analysis = await ls.analysis(params.text_document.uri)
     if analysis is None:
         return None
     return features.document_highlights(analysis, path, *ls.where(analysis, path, params.position))
 
 
 @server.feature(types.TEXT_DOCUMENT_COMPLETION, types.CompletionOptions(trigger_characters=[".", ">", "["]))
-def on_completion(ls: SpdlLanguageServer, params: types.CompletionParams) -> types.CompletionList:
-    path = uri_to_path(params.text_document.uri)
+async def on_completion(ls: SpdlLanguageServer, params: types.CompletionParams) -> types.CompletionList:
+    path, analysis = await ls.analysis(params.text_document.uri)
     doc = ls.project.documents.get(path)
-    analysis = ls.project.analysis(path)
     text = doc.text if doc is not None else (analysis.text(path) if analysis is not None else "")
     lines = LineTable(text, ls.project.encoding)
     line, column = lines.to_spdl(params.position)
@@ -157,33 +442,34 @@ def on_completion(ls: SpdlLanguageServer, params: types.CompletionParams) -> typ
 
 
 @server.feature(types.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
-def on_symbols(ls: SpdlLanguageServer, params: types.DocumentSymbolParams) -> list[types.DocumentSymbol]:
-    path, analysis = ls.analysis(params.text_document.uri)
+async def on_symbols(ls: SpdlLanguageServer, params: types.DocumentSymbolParams) -> list[types.DocumentSymbol]:
+    path, analysis = await ls.settled(params.text_document.uri)  # the editor keeps the outline
     if analysis is None:
         return []
     return features.document_symbols(analysis, path)
 
 
 @server.feature(types.TEXT_DOCUMENT_FORMATTING)
-def on_formatting(ls: SpdlLanguageServer, params: types.DocumentFormattingParams) -> list[types.TextEdit] | None:
+async def on_formatting(ls: SpdlLanguageServer, params: types.DocumentFormattingParams) -> list[types.TextEdit] | None:
     path = uri_to_path(params.text_document.uri)
     doc = ls.project.documents.get(path)
     if doc is None:
         return None
-    return features.formatting(doc.text, path, LineTable(doc.text, ls.project.encoding))
+    text, encoding = doc.text, ls.project.encoding
+    return await ls.in_thread(lambda: features.formatting(text, path, LineTable(text, encoding)))
 
 
 @server.feature(types.TEXT_DOCUMENT_PREPARE_RENAME)
-def on_prepare_rename(ls: SpdlLanguageServer, params: types.PrepareRenameParams):
-    path, analysis = ls.analysis(params.text_document.uri)
+async def on_prepare_rename(ls: SpdlLanguageServer, params: types.PrepareRenameParams):
+    path, analysis = await ls.settled(params.text_document.uri)
     if analysis is None:
         return None
     return features.prepare_rename(analysis, path, *ls.where(analysis, path, params.position))
 
 
 @server.feature(types.TEXT_DOCUMENT_RENAME)
-def on_rename(ls: SpdlLanguageServer, params: types.RenameParams) -> types.WorkspaceEdit | None:
-    path, analysis = ls.analysis(params.text_document.uri)
+async def on_rename(ls: SpdlLanguageServer, params: types.RenameParams) -> types.WorkspaceEdit | None:
+    path, analysis = await ls.settled(params.text_document.uri)  # edits must fit the current text
     if analysis is None:
         return None
     line, column = ls.where(analysis, path, params.position)
