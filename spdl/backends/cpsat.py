@@ -35,8 +35,8 @@ from spdl.scheduling.dispatch import DispatchError, dispatch
 from spdl.scheduling.improve import improve
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
 from spdl.scheduling.verify import verify
+from spdl.semantics.instance import Instance
 from spdl.semantics.timing import Timing
-from spdl.structure import eligible_robots, plan_staffable
 
 ENERGY_SCALE = 1000
 WEIGHT_SCALE = 1000
@@ -108,237 +108,290 @@ def _error(code: str, message: str, span=None, help=None, notes=None) -> SpdlErr
     return SpdlError([Diagnostic(code, message, span, notes=list(notes or []), help=help)])
 
 
-def compile_model(model: ir.Model, options: Options | None = None, explain: bool = False) -> Compiled:
+class Budget:
+    """One time budget for a whole solve: compiling, the warm start, every objective stage and
+    ``explain`` draw from it, so ``time_limit`` bounds the command."""
+
+    def __init__(self, seconds: float):
+        self.seconds = float(seconds)
+        self.started = time.perf_counter()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.started
+
+    def remaining(self) -> float:
+        return max(0.0, self.seconds - self.elapsed())
+
+    def stage(self, stages_left: int, floor: float = 0.05) -> float:
+        """Seconds for the next of ``stages_left`` stages: an equal share of what remains."""
+        return max(floor, self.remaining() / max(1, stages_left))
+
+
+def compile_model(model: ir.Model, options: Options | None = None, explain: bool = False,
+                  budget: Budget | None = None, instance: Instance | None = None) -> Compiled:
+    """The CpModel of ``model``: one method of :class:`_Builder` per rule of the shared semantics."""
     options = options or Options()
-    timing = Timing(model, options.duration)
-    state = model.state.robots
-    robots = [r for r in model.robots if state.get(r.name, ir.RobotState()).available]
-    done = set(model.state.jobs_done)
-    jobs = [j for j in model.jobs if j.name not in done]
-    for job in jobs:
-        if not any(plan_staffable(model, job, p, robots=robots) for p in job.plans):
-            down = [r.name for r in model.robots if r not in robots]
-            raise _error("E604", f"job `{job.name}` cannot be staffed with the robots available", model.span_of("job", job.name),
+    budget = budget or Budget(options.time_limit)
+    if instance is None or instance.statistic != options.duration:
+        instance = Instance(model, options.duration)
+    robots = [instance.robot_objs[i] for i in instance.available]
+    for spec in instance.jobs:
+        if not spec.options and not any(all(slot for slot in plan) for plan in spec.slots):
+            down = [r.name for r in instance.robots if not r.available]
+            raise _error("E604", f"job `{spec.name}` cannot be staffed with the robots available",
+                         model.span_of("job", spec.name),
                          notes=[f"robots down: {', '.join(down)}"] if down else [], help="bring a robot back or add a plan")
-    criteria = list(options.objective or model.objective)
-    _refuse_placeless_jobs_between_travel(model, jobs, robots)
-
-    warm = None
-    c_hint_only = True
-    if options.warm_start and jobs:
-        try:
-            warm = dispatch(model, "ect", timing)
-        except DispatchError:
-            warm = None
-        if warm is not None:
-            seconds = options.improve_seconds
-            if seconds is None:
-                seconds = min(2.0, 0.2 * options.time_limit, 0.04 * len(jobs))  # small models need little
-            if seconds > 0:
-                warm = improve(model, warm, seconds, options.seed, timing)
-            # a warm start that breaks a rule (e.g. a deadline the heuristics miss) is a hint, not a horizon
-            c_hint_only = bool(verify(model, warm))
-
-    free0 = {r.name: timing.ticks(state.get(r.name, ir.RobotState()).busy_until) for r in robots}
-    loc0 = {r.name: (state[r.name].location if r.name in state and state[r.name].location else r.location) for r in robots}
-    safe = max([timing.ticks(j.release) for j in jobs] + list(free0.values()) + [0])
-    for job in jobs:
-        longest = 0
-        for plan in job.plans:
-            for op in plan.operations:
-                for r in eligible_robots(model, job, op, robots):
-                    longest = max(longest, timing.op_duration(job, r, op.operation))
-        travel = max((timing.travel(r.name, a, job.start) for r in robots
-                      for a in [loc0[r.name]] + [j.end for j in jobs]), default=0)
-        safe += longest + travel
-    horizon = safe
-    if warm is not None and criteria[0] == "makespan" and not c_hint_only:
-        horizon = min(horizon, timing.ticks(warm.makespan))
-
-    cp = cp_model.CpModel()
-    c = Compiled(model, cp, timing, horizon, jobs, warm=warm, robots=robots)
-    by_name = {j.name: j for j in jobs}
-    names = set(by_name)
-
-    def guard(group: Group):
-        literal = cp.new_bool_var(f"guard:{group.code}:{':'.join(map(str, group.key))}")
-        c.groups.append((literal, group))
-        if not explain:
-            cp.add(literal == 1)
-        return literal
-
-    per_robot_intervals: dict[str, list] = {r.name: [] for r in robots}
-    presence = c.presence
-    load_terms = []
-    for job in jobs:
-        n = job.name
-        s = cp.new_int_var(0, horizon, f"S[{n}]")
-        e = cp.new_int_var(0, horizon, f"E[{n}]")
-        d = cp.new_int_var(0, horizon, f"D[{n}]")
-        cp.add(e == s + d)
-        c.start[n], c.end[n], c.dur[n] = s, e, d
-        cp.add(s >= timing.ticks(job.release))
-        plan_vars, op_durations = [], []
-        used_by: dict[str, list] = {}
-        for plan in job.plans:
-            x = cp.new_bool_var(f"plan[{n}][{plan.name}]")
-            c.plan_var[(n, plan.name)] = x
-            plan_vars.append(x)
-            if not plan_staffable(model, job, plan, robots=robots):
-                cp.add(x == 0)
-                continue
-            per_robot_in_plan: dict[str, list] = {}
-            for k, op in enumerate(plan.operations):
-                choices = []
-                term = []
-                for r in eligible_robots(model, job, op, robots):
-                    y = cp.new_bool_var(f"y[{n}][{plan.name}][{k}][{r}]")
-                    c.assign[(n, plan.name, k, r)] = y
-                    c.doing.setdefault((n, r, op.operation), []).append(y)
-                    choices.append(y)
-                    t = timing.op_duration(job, r, op.operation)
-                    term.append(t * y)
-                    load_terms.append(t * y)
-                    per_robot_in_plan.setdefault(r, []).append(y)
-                    used_by.setdefault(r, []).append(y)
-                cp.add(sum(choices) == x)
-                op_durations.append(sum(term))
-            for ys in per_robot_in_plan.values():
-                if len(ys) > 1:
-                    cp.add_at_most_one(ys)
-        cp.add_exactly_one(plan_vars)
-        cp.add_max_equality(d, op_durations or [0])
-        for r, ys in used_by.items():
-            u = cp.new_bool_var(f"u[{n}][{r}]")
-            cp.add(u == sum(ys))
-            presence[(n, r)] = u
-            per_robot_intervals[r].append(cp.new_optional_interval_var(s, d, e, u, f"iv[{n}][{r}]"))
-            cp.add(s >= free0[r]).only_enforce_if(u)
-        if job.deadline is not None:
-            g = guard(Group("E601", f"job `{n}` cannot meet its deadline", ("job", n, "deadline"),
-                            "move the deadline, or relax what delays this job"))
-            cp.add(e <= int(math.floor(job.deadline / timing.tick + 1e-9))).only_enforce_if(g)
-
-    for arc in model.precedence:
-        if arc.source in names and arc.target in names:
-            cp.add(c.start[arc.target] >= c.end[arc.source])
-
-    continuity = [k for k in model.continuity if k.source in names and k.target in names]
-    # robots that may have to go straight from a continuity's source to its target need a circuit
-    continuity_robots = {
-        r
-        for k in continuity
-        for p in by_name[k.source].plans
-        for op in p.operations
-        if op.operation == k.operation
-        for r in eligible_robots(model, by_name[k.source], op, robots)
-    }
-    makespan = cp.new_int_var(0, horizon, "makespan")
-    c.makespan = makespan
-    for job in jobs:
-        cp.add(makespan >= c.end[job.name])
-
-    travel_terms = []
-    for r in robots:
-        name = r.name
-        cp.add_no_overlap(per_robot_intervals[name])
-        mine = [j for j in jobs if (j.name, name) in presence]
-        needs_travel = any(
-            timing.travel(name, a, j.start) > 0 for j in mine for a in [loc0[name]] + [i.end for i in mine]
-        )
-        uses_energy = r.energy_capacity is not None or (state.get(name) and state[name].energy is not None)
-        if not mine or not (needs_travel or name in continuity_robots or "travel" in criteria or uses_energy):
-            continue
-        index = {j.name: i + 1 for i, j in enumerate(mine)}
-        arcs = {}
-        literals = []
-        unused = cp.new_bool_var(f"idle[{name}]")
-        literals.append((0, 0, unused))
-        for j in mine:
-            u = presence[(j.name, name)]
-            literals.append((index[j.name], index[j.name], ~u))
-            first = cp.new_bool_var(f"first[{name}][{j.name}]")
-            last = cp.new_bool_var(f"last[{name}][{j.name}]")
-            literals += [(0, index[j.name], first), (index[j.name], 0, last)]
-            arcs[(0, index[j.name])] = first
-            arcs[(index[j.name], 0)] = last
-            t0 = timing.travel(name, loc0[name], j.start)
-            cp.add(c.start[j.name] >= free0[name] + t0).only_enforce_if(first)
-            if t0:
-                travel_terms.append(t0 * first)
-        for a in mine:
-            for b in mine:
-                if a is b:
-                    continue
-                lit = cp.new_bool_var(f"arc[{name}][{a.name}->{b.name}]")
-                literals.append((index[a.name], index[b.name], lit))
-                arcs[(index[a.name], index[b.name])] = lit
-                t = timing.travel(name, a.end, b.start)
-                cp.add(c.start[b.name] >= c.end[a.name] + t).only_enforce_if(lit)
-                if t:
-                    travel_terms.append(t * lit)
-        cp.add_circuit(literals)
-        c.arcs[name] = {"index": index, "arcs": arcs, "idle": unused}
-        capacity = state[name].energy if name in state and state[name].energy is not None else r.energy_capacity
-        if capacity is not None:
-            terms = []
-            for (jn, pn, k, rr), y in c.assign.items():
-                if rr == name:
-                    plan = next(p for p in by_name[jn].plans if p.name == pn)
-                    terms.append(int(round(r.ability(plan.operations[k].operation).energy * ENERGY_SCALE)) * y)
-            inverse = {i: jn for jn, i in index.items()}
-            for (i, j), lit in arcs.items():
-                if j == 0:
-                    continue
-                src = loc0[name] if i == 0 else by_name[inverse[i]].end
-                dist = max(0.0, model.distance(src, by_name[inverse[j]].start) - r.reach)
-                if dist and r.travel_energy:
-                    terms.append(int(round(r.travel_energy * dist * ENERGY_SCALE)) * lit)
-            g = guard(Group("E602", f"robot `{name}` cannot do its share within its energy budget",
-                            ("robot", name, "energy"), "raise the robot's `energy`, or let other robots take jobs"))
-            cp.add(sum(terms) <= int(math.floor(capacity * ENERGY_SCALE + 1e-6))).only_enforce_if(g)
-
-    for k in continuity:
-        g = guard(Group("E603", f"continuity `{k.source} -> {k.target}` on `{k.operation}` cannot be carried",
-                        ("continuity", k.source, k.target, k.operation), "relax the robot restrictions or the deadlines"))
-        for r in robots:
-            za = c.doing.get((k.source, r.name, k.operation), [])
-            zb = c.doing.get((k.target, r.name, k.operation), [])
-            if not za:
-                continue
-            cp.add(sum(za) <= sum(zb)).only_enforce_if(g)
-            info = c.arcs.get(r.name)
-            if info is not None:
-                lit = info["arcs"].get((info["index"][k.source], info["index"].get(k.target, -1)))
-                if lit is None:
-                    cp.add(sum(za) == 0).only_enforce_if(g)
-                else:
-                    for z in za:
-                        cp.add(lit >= z).only_enforce_if(g)
-
-    if robots and load_terms:
-        # each robot's work plus travel fits before the makespan
-        cp.add(sum(load_terms) + sum(travel_terms) <= len(robots) * makespan)
-
-    c.objectives = {
-        "makespan": makespan,
-        "weighted_completion": sum(int(round(j.weight * WEIGHT_SCALE)) * c.end[j.name] for j in jobs),
-        "travel": sum(travel_terms),
-    }
+    _refuse_placeless_jobs_between_travel(model, instance)
+    warm, hint_only = _warm_start(model, instance, options, budget)
+    builder = _Builder(model, instance, options, explain, warm, hint_only, robots)
+    builder.jobs()
+    builder.precedence()
+    builder.robot_sequences()
+    builder.continuity()
+    builder.load_bound()
+    builder.objectives()
+    c = builder.c
     if warm is not None:
         _hint(c, warm)
     return c
 
 
-def _refuse_placeless_jobs_between_travel(model: ir.Model, jobs: list[ir.Job], robots: list[ir.Robot]) -> None:
+def _warm_start(model: ir.Model, instance: Instance, options: Options, budget: Budget) -> tuple[Schedule | None, bool]:
+    """The list-scheduling ECT (robots committed ahead), improved by local search within the budget:
+    ``(schedule, hint_only)``; a warm start that breaks a rule (e.g. a deadline) is a hint, not a horizon."""
+    if not options.warm_start or not instance.jobs:
+        return None, True
+    try:
+        warm = dispatch(model, "ect", commit="early", instance=instance)
+    except DispatchError:
+        return None, True
+    seconds = options.improve_seconds
+    if seconds is None:
+        seconds = min(2.0, 0.2 * options.time_limit, 0.04 * len(instance.jobs))  # small models need little
+    seconds = min(seconds, 0.5 * budget.remaining())
+    if seconds > 0:
+        warm = improve(model, warm, seconds, options.seed, instance=instance)
+    return warm, bool(verify(model, warm))
+
+
+class _Builder:
+    """Typed variables and one method per rule; each guarded rule records what to blame (``explain``)."""
+
+    def __init__(self, model: ir.Model, instance: Instance, options: Options, explain: bool,
+                 warm: Schedule | None, hint_only: bool, robots: list[ir.Robot]):
+        self.m, self.inst, self.options, self.explain = model, instance, options, explain
+        self.criteria = list(options.objective or model.objective)
+        self.robots = robots
+        self.specs = instance.jobs
+        self.by_name = {s.name: s for s in self.specs}
+        timing = instance.timing
+        jobs = instance.job_objs
+        safe = max([s.release for s in self.specs] + [instance.robots[r.index].free for r in self._starts()] + [0])
+        ends = [s.end for s in self.specs]
+        for spec in self.specs:
+            longest = max((instance.duration(r, op) + (spec.carry[r] if spec.carry else 0)  # type: ignore[operator]
+                           for plan, slots in zip(spec.plans, spec.slots, strict=True)
+                           for op, slot in zip((o.operation for o in plan.operations), slots, strict=True)
+                           for r in slot), default=0)
+            travel = max((instance.travel(r.index, a, spec.start) for r in self._starts()
+                          for a in [r.location, *ends]), default=0)
+            safe += longest + travel
+        horizon = safe
+        if warm is not None and self.criteria[0] == "makespan" and not hint_only:
+            horizon = min(horizon, timing.ticks(warm.makespan))  # type: ignore[arg-type]
+        self.c = Compiled(model, cp_model.CpModel(), timing, horizon, jobs, warm=warm, robots=robots)
+        self.intervals: dict[str, list] = {r.name: [] for r in robots}
+        self.load_terms: list = []
+        self.travel_terms: list = []
+
+    def _starts(self):
+        return [self.inst.robots[i] for i in self.inst.available]
+
+    def guard(self, group: Group):
+        literal = self.c.cp.new_bool_var(f"guard:{group.code}:{':'.join(map(str, group.key))}")
+        self.c.groups.append((literal, group))
+        if not self.explain:
+            self.c.cp.add(literal == 1)
+        return literal
+
+    # -------------------------------------------------------------- rules
+    def jobs(self) -> None:
+        """Start, duration, end; one plan; one robot per operation; the duration is the longest operation;
+        an optional interval per (job, robot); release, the robot's start state and the deadline."""
+        c, cp, inst, horizon = self.c, self.c.cp, self.inst, self.c.horizon
+        names = [r.name for r in inst.robot_objs]
+        for spec in self.specs:
+            n = spec.name
+            s = cp.new_int_var(0, horizon, f"S[{n}]")
+            e = cp.new_int_var(0, horizon, f"E[{n}]")
+            d = cp.new_int_var(0, horizon, f"D[{n}]")
+            cp.add(e == s + d)
+            c.start[n], c.end[n], c.dur[n] = s, e, d
+            cp.add(s >= spec.release)
+            plan_vars, op_durations = [], []
+            used_by: dict[str, list] = {}
+            for plan, slots in zip(spec.plans, spec.slots, strict=True):
+                x = cp.new_bool_var(f"plan[{n}][{plan.name}]")
+                c.plan_var[(n, plan.name)] = x
+                plan_vars.append(x)
+                if not all(slots):
+                    cp.add(x == 0)
+                    continue
+                per_robot_in_plan: dict[str, list] = {}
+                for k, (op, slot) in enumerate(zip(plan.operations, slots, strict=True)):
+                    choices, term = [], []
+                    for ri in slot:
+                        r = names[ri]
+                        y = cp.new_bool_var(f"y[{n}][{plan.name}][{k}][{r}]")
+                        c.assign[(n, plan.name, k, r)] = y
+                        c.doing.setdefault((n, r, op.operation), []).append(y)
+                        choices.append(y)
+                        t = inst.duration(ri, op.operation) + (spec.carry[ri] if spec.carry else 0)  # type: ignore[operator]
+                        term.append(t * y)
+                        self.load_terms.append(t * y)
+                        per_robot_in_plan.setdefault(r, []).append(y)
+                        used_by.setdefault(r, []).append(y)
+                    cp.add(sum(choices) == x)
+                    op_durations.append(sum(term))
+                for ys in per_robot_in_plan.values():
+                    if len(ys) > 1:
+                        cp.add_at_most_one(ys)
+            cp.add_exactly_one(plan_vars)
+            cp.add_max_equality(d, op_durations or [0])
+            for r, ys in used_by.items():
+                u = cp.new_bool_var(f"u[{n}][{r}]")
+                cp.add(u == sum(ys))
+                c.presence[(n, r)] = u
+                self.intervals[r].append(cp.new_optional_interval_var(s, d, e, u, f"iv[{n}][{r}]"))
+                cp.add(s >= inst.robots[inst.robot_index[r]].free).only_enforce_if(u)
+            if spec.deadline is not None:
+                g = self.guard(Group("E601", f"job `{n}` cannot meet its deadline", ("job", n, "deadline"),
+                                     "move the deadline, or relax what delays this job"))
+                cp.add(e <= spec.deadline).only_enforce_if(g)
+        c.makespan = cp.new_int_var(0, horizon, "makespan")
+        for spec in self.specs:
+            cp.add(c.makespan >= c.end[spec.name])
+
+    def precedence(self) -> None:
+        c = self.c
+        for spec in self.specs:
+            for p in spec.preds:
+                c.cp.add(c.start[spec.name] >= c.end[self.specs[p].name])
+
+    def robot_sequences(self) -> None:
+        """No overlap per robot; where travel, continuity, energy or a travel objective matter, a circuit
+        over the robot's jobs (node 0: its start) whose arcs carry ``S_next >= E_prev + travel``."""
+        c, cp, inst = self.c, self.c.cp, self.inst
+        continuity_robots = {inst.robot_objs[r].name for a, _, op in inst.continuity
+                             for plan, slots in zip(self.specs[a].plans, self.specs[a].slots, strict=True)
+                             for o, slot in zip(plan.operations, slots, strict=True) if o.operation == op for r in slot}
+        for start in self._starts():
+            name, ri = start.name, start.index
+            cp.add_no_overlap(self.intervals[name])
+            mine = [s for s in self.specs if (s.name, name) in c.presence]
+            needs_travel = any(inst.travel(ri, a, j.start) > 0 for j in mine for a in [start.location] + [i.end for i in mine])
+            uses_energy = start.capacity is not None
+            if not mine or not (needs_travel or name in continuity_robots or "travel" in self.criteria or uses_energy):
+                continue
+            index = {j.name: i + 1 for i, j in enumerate(mine)}
+            arcs = {}
+            idle = cp.new_bool_var(f"idle[{name}]")
+            literals = [(0, 0, idle)]
+            for j in mine:
+                u = c.presence[(j.name, name)]
+                literals.append((index[j.name], index[j.name], ~u))
+                first = cp.new_bool_var(f"first[{name}][{j.name}]")
+                last = cp.new_bool_var(f"last[{name}][{j.name}]")
+                literals += [(0, index[j.name], first), (index[j.name], 0, last)]
+                arcs[(0, index[j.name])] = first
+                arcs[(index[j.name], 0)] = last
+                t0 = inst.travel(ri, start.location, j.start)
+                cp.add(c.start[j.name] >= start.free + t0).only_enforce_if(first)
+                if t0:
+                    self.travel_terms.append(t0 * first)
+            for a in mine:
+                for b in mine:
+                    if a is b:
+                        continue
+                    lit = cp.new_bool_var(f"arc[{name}][{a.name}->{b.name}]")
+                    literals.append((index[a.name], index[b.name], lit))
+                    arcs[(index[a.name], index[b.name])] = lit
+                    t = inst.travel(ri, a.end, b.start)
+                    cp.add(c.start[b.name] >= c.end[a.name] + t).only_enforce_if(lit)
+                    if t:
+                        self.travel_terms.append(t * lit)
+            cp.add_circuit(literals)
+            c.arcs[name] = {"index": index, "arcs": arcs, "idle": idle}
+            if uses_energy:
+                self._energy(start, mine, index, arcs)
+
+    def _energy(self, start, mine: list, index: dict[str, int], arcs: dict) -> None:
+        """The robot's operations and travel (per distance beyond its reach) within its budget."""
+        c, cp, inst, name = self.c, self.c.cp, self.inst, start.name
+        terms = []
+        for (jn, pn, k, rr), y in c.assign.items():
+            if rr == name:
+                plan = next(p for p in self.by_name[jn].plans if p.name == pn)
+                terms.append(int(round(inst.op_energy(start.index, plan.operations[k].operation) * ENERGY_SCALE)) * y)
+        inverse = {i: jn for jn, i in index.items()}
+        for (i, j), lit in arcs.items():
+            if j == 0:
+                continue
+            src = start.location if i == 0 else self.by_name[inverse[i]].end
+            used = inst.travel_energy(start.index, src, self.by_name[inverse[j]].start)
+            if used:
+                terms.append(int(round(used * ENERGY_SCALE)) * lit)
+        g = self.guard(Group("E602", f"robot `{name}` cannot do its share within its energy budget",
+                             ("robot", name, "energy"), "raise the robot's `energy`, or let other robots take jobs"))
+        cp.add(sum(terms) <= int(math.floor(start.capacity * ENERGY_SCALE + 1e-6))).only_enforce_if(g)
+
+    def continuity(self) -> None:
+        """(A -> B, op): the robot doing ``op`` in A does it in B, and goes straight from A to B."""
+        c, cp = self.c, self.c.cp
+        for a, b, op in self.inst.continuity:
+            src, dst = self.specs[a].name, self.specs[b].name
+            g = self.guard(Group("E603", f"continuity `{src} -> {dst}` on `{op}` cannot be carried",
+                                 ("continuity", src, dst, op), "relax the robot restrictions or the deadlines"))
+            for r in self.robots:
+                za = c.doing.get((src, r.name, op), [])
+                zb = c.doing.get((dst, r.name, op), [])
+                if not za:
+                    continue
+                cp.add(sum(za) <= sum(zb)).only_enforce_if(g)
+                info = c.arcs.get(r.name)
+                if info is not None:
+                    lit = info["arcs"].get((info["index"][src], info["index"].get(dst, -1)))
+                    if lit is None:
+                        cp.add(sum(za) == 0).only_enforce_if(g)
+                    else:
+                        for z in za:
+                            cp.add(lit >= z).only_enforce_if(g)
+
+    def load_bound(self) -> None:
+        """Redundant: every robot's work plus travel fits before the makespan."""
+        if self.robots and self.load_terms:
+            self.c.cp.add(sum(self.load_terms) + sum(self.travel_terms) <= len(self.robots) * self.c.makespan)
+
+    def objectives(self) -> None:
+        c = self.c
+        c.objectives = {
+            "makespan": c.makespan,
+            "weighted_completion": sum(int(round(j.weight * WEIGHT_SCALE)) * c.end[j.name] for j in c.jobs),
+            "travel": sum(self.travel_terms),
+        }
+
+
+def _refuse_placeless_jobs_between_travel(model: ir.Model, instance: Instance) -> None:
     """A robot leaves a job with no location from wherever it was before; per-pair travel arcs cannot say
     that, so CP-SAT refuses such a job rather than let the robot jump (the dispatchers and the MDP handle it)."""
-    for r in robots:
-        if r.speed is None:
+    none = instance.locations.none
+    for ri in instance.available:
+        r = instance.robot_objs[ri]
+        if r.speed is None or not instance.travel_on:
             continue
-        mine = [j for j in jobs if any(r.name in eligible_robots(model, j, op, [r]) for p in j.plans for op in p.operations)]
-        placed = [j for j in mine if j.start is not None]
-        placeless = [j for j in mine if j.start is None or j.end is None]
+        mine = [s for s in instance.jobs if any(ri in slot for slots in s.slots for slot in slots)]
+        placed = [s for s in mine if s.start != none]
+        placeless = [s for s in mine if s.start == none or s.end == none]
         if placed and placeless:
             job = placeless[0]
             raise _error("E606", f"CP-SAT cannot schedule job `{job.name}`: it has no location, but robot `{r.name}` "
@@ -409,10 +462,15 @@ def _scale(criterion: str, tick: float) -> float:
 
 
 def solve(model: ir.Model, options: Options | None = None) -> Schedule:
-    """Solve ``model`` to a schedule; an infeasible model raises :class:`SpdlError` explaining why."""
+    """Solve ``model`` to a schedule; an infeasible model raises :class:`SpdlError` explaining why.
+
+    ``options.time_limit`` bounds everything (one :class:`Budget`: compiling, the warm start, every
+    objective stage, ``explain``). The schedule's ``objective`` is the first criterion's value *of the
+    schedule returned* and ``makespan`` its last end, so for a makespan objective they are equal."""
     options = options or Options()
-    started = time.perf_counter()
-    c = compile_model(model, options)
+    budget = Budget(options.time_limit)
+    instance = Instance(model, options.duration)
+    c = compile_model(model, options, budget=budget, instance=instance)
     criteria = list(options.objective or model.objective)
     if not c.jobs:
         return Schedule(status="optimal", objective=0.0, makespan=0.0, lower_bound=0.0, tick=c.timing.tick,
@@ -420,16 +478,14 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = options.workers
     solver.parameters.random_seed = options.seed
-    # the time limit covers everything: compiling, the warm start and every stage
-    deadline = started + options.time_limit
+    solver.parameters.cp_model_probing_level = 0  # probing costs seconds on circuits and rarely pays here
     status = None
     lower_bound = None
-    objective_value = None
+    solution: dict | None = None
     for stage, criterion in enumerate(criteria):
         expr = c.objectives[criterion]
         c.cp.minimize(expr)
-        solver.parameters.max_time_in_seconds = max(0.5, (deadline - time.perf_counter()) / (len(criteria) - stage))
-        solver.parameters.cp_model_probing_level = 0  # probing costs seconds on circuits and rarely pays here
+        solver.parameters.max_time_in_seconds = budget.stage(len(criteria) - stage)
         callback = _Progress(options.on_solution, _scale(criterion, c.timing.tick)) if options.on_solution and stage == 0 else None
         code = solver.solve(c.cp, callback) if callback else solver.solve(c.cp)
         if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
@@ -438,32 +494,58 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
                 break
             continue
         value = int(round(solver.objective_value))
+        solution = _read(c, solver)
         if stage == 0:
             status = code
-            objective_value = solver.objective_value * _scale(criterion, c.timing.tick)
             lower_bound = solver.best_objective_bound * _scale(criterion, c.timing.tick)
-            solution = _read(c, solver)
-        else:
-            solution = _read(c, solver)
-            if code != cp_model.OPTIMAL:
-                status = cp_model.FEASIBLE if status == cp_model.OPTIMAL else status
+        elif code != cp_model.OPTIMAL:
+            status = cp_model.FEASIBLE if status == cp_model.OPTIMAL else status
         if stage < len(criteria) - 1:
             c.cp.add(expr <= value)
             c.cp.clear_hints()
             for var, val in solution["hints"]:
                 c.cp.add_hint(var, val)
     if status == cp_model.INFEASIBLE:
-        raise explain(model, options)
+        raise explain(model, options, budget)
     if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE) and c.warm is not None and not verify(model, c.warm):
         # out of time before CP-SAT reported anything: the valid warm start is the best schedule known
-        return c.warm.model_copy(update={"status": "feasible", "method": "cpsat", "lower_bound": None})
-    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        value = objective_value(model, c.warm, criteria[0], instance)
+        return c.warm.model_copy(update={"status": "feasible", "method": "cpsat", "lower_bound": None,
+                                         "objective": value})
+    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE) or solution is None:
         raise _error("E605", f"CP-SAT found no schedule within {options.time_limit:g} s (status {_STATUS.get(status, status)})",
                      help="raise --time-limit, or try --method ect for a quick schedule")
-    schedule = Schedule(status=_STATUS[status], objective=objective_value, makespan=solution["makespan"],
-                        lower_bound=lower_bound, tick=c.timing.tick, jobs=solution["jobs"], method="cpsat",
-                        duration=options.duration)
-    return schedule
+    schedule = Schedule(status=_STATUS[status], makespan=solution["makespan"], lower_bound=lower_bound,
+                        tick=c.timing.tick, jobs=solution["jobs"], method="cpsat", duration=options.duration)
+    objective = objective_value(model, schedule, criteria[0], instance)
+    if lower_bound is not None and lower_bound > objective:  # a bound read in a later stage's rounding
+        lower_bound = objective
+    return schedule.model_copy(update={"objective": objective, "lower_bound": lower_bound})
+
+
+def objective_value(model: ir.Model, schedule: Schedule, criterion: str, instance: Instance) -> float:
+    """The value of ``criterion`` for ``schedule``, computed from the schedule itself (model time units)."""
+    if criterion == "makespan":
+        return max((e.end for e in schedule.jobs), default=0.0)
+    if criterion == "weighted_completion":
+        weights = {j.name: j.weight for j in model.jobs}
+        return sum(weights[e.job] * e.end for e in schedule.jobs)
+    # travel: each robot's jobs in start order, from its start location
+    per_robot: dict[str, list] = {}
+    for e in schedule.jobs:
+        for robot in e.robots.values():
+            per_robot.setdefault(robot, []).append(e)
+    specs = {s.name: s for s in instance.jobs}
+    total = 0
+    for robot, entries in per_robot.items():
+        start = instance.robots[instance.robot_index[robot]]
+        where = start.location
+        for e in sorted(entries, key=lambda e: (e.start, e.end)):
+            spec = specs[e.job]
+            total += instance.travel(start.index, where, spec.start)
+            if spec.end != instance.locations.none:
+                where = spec.end
+    return total * instance.tick
 
 
 def _read(c: Compiled, solver: cp_model.CpSolver) -> dict:
@@ -487,13 +569,15 @@ def _read(c: Compiled, solver: cp_model.CpSolver) -> dict:
     return {"jobs": entries, "makespan": max((e.end for e in entries), default=0.0), "hints": hints}
 
 
-def explain(model: ir.Model, options: Options) -> SpdlError:
-    """Why is the model infeasible? The guarded groups in a minimal-ish conflict, as diagnostics."""
-    c = compile_model(model, Options(**{**options.__dict__, "warm_start": False}), explain=True)
+def explain(model: ir.Model, options: Options, budget: Budget | None = None) -> SpdlError:
+    """Why is the model infeasible? The guarded groups in a minimal-ish conflict, as diagnostics.
+    It draws on what is left of the budget (at least 1 s, so a quick infeasibility is still explained)."""
+    budget = budget or Budget(options.time_limit)
+    c = compile_model(model, Options(**{**options.__dict__, "warm_start": False}), explain=True, budget=budget)
     c.cp.add_assumptions([literal for literal, _ in c.groups])
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = 1
-    solver.parameters.max_time_in_seconds = max(5.0, options.time_limit)
+    solver.parameters.max_time_in_seconds = max(1.0, budget.remaining())
     code = solver.solve(c.cp)
     diagnostics = []
     if code == cp_model.INFEASIBLE:

@@ -47,12 +47,13 @@ def dispatch(model: ir.Model, method: str = "ect", timing: Timing | None = None,
              instance: Instance | None = None) -> Schedule:
     """A schedule from one of the dispatching rules; raises :class:`DispatchError` if it deadlocks.
 
-    The duration statistic is ``duration``, else ``timing``'s, else ``mean``."""
+    The duration statistic is ``duration``, else ``timing``'s or ``instance``'s, else ``mean``."""
     if method not in RULES:
         raise ValueError(f"unknown dispatch method {method!r}; use one of {', '.join(METHODS)}")
     if window is not None and window < 1:
         raise ValueError("the visible window must hold at least one job")
-    statistic = duration or (timing.statistic if timing is not None else "mean")
+    statistic = duration or (timing.statistic if timing is not None else
+                             instance.statistic if instance is not None else "mean")
     tick = timing.tick if timing is not None else None
     if instance is None or instance.statistic != statistic:
         instance = Instance(model, statistic, tick=tick)

@@ -11,58 +11,44 @@ are kept by rejecting (continuity) or penalising (deadlines, energy) moves.
 
 from __future__ import annotations
 
-import itertools
 import math
 import random
 import time
 
 from spdl import ir
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
+from spdl.semantics.instance import Instance
 from spdl.semantics.timing import Timing
-from spdl.structure import eligible_robots, precedence_graph
 
-MAX_OPTIONS = 200
 PENALTY = 1_000_000
 
 
 class _Problem:
-    def __init__(self, model: ir.Model, timing: Timing):
-        self.m, self.timing = model, timing
-        state = model.state.robots
-        done = set(model.state.jobs_done)
-        self.jobs = [j for j in model.jobs if j.name not in done]
-        self.index = {j.name: i for i, j in enumerate(self.jobs)}
-        self.robots = [r for r in model.robots if state.get(r.name, ir.RobotState()).available]
-        rid = {r.name: i for i, r in enumerate(self.robots)}
-        self.options: list[list[tuple[ir.Plan, tuple[int, ...], int]]] = []
-        for job in self.jobs:
-            opts = []
-            for plan in job.plans:
-                per = [[rid[r] for r in eligible_robots(model, job, op, self.robots)] for op in plan.operations]
-                for combo in itertools.islice(itertools.product(*per), MAX_OPTIONS * 10):
-                    if len(set(combo)) == len(combo):
-                        names = [self.robots[r].name for r in combo]
-                        opts.append((plan, combo, timing.plan_duration(job, plan, names)))
-                    if len(opts) >= MAX_OPTIONS:
-                        break
-            self.options.append(opts)
-        graph = precedence_graph(model)
-        self.preds = [[self.index[p] for p in graph.predecessors(j.name) if p in self.index] for j in self.jobs]
-        self.succs = [[self.index[s] for s in graph.successors(j.name) if s in self.index] for j in self.jobs]
-        self.release = [timing.ticks(j.release) for j in self.jobs]
-        self.deadline = [None if j.deadline is None else int(math.floor(j.deadline / timing.tick + 1e-9)) for j in self.jobs]
-        self.free0 = [timing.ticks(state.get(r.name, ir.RobotState()).busy_until) for r in self.robots]
-        loc0 = [state[r.name].location if r.name in state and state[r.name].location else r.location for r in self.robots]
-        self.start_travel = [[timing.travel(r.name, loc0[k], j.start) for j in self.jobs] for k, r in enumerate(self.robots)]
-        self.travel = [[[timing.travel(r.name, a.end, b.start) for b in self.jobs] for a in self.jobs] for r in self.robots]
-        self.continuity = [(self.index[c.source], self.index[c.target], c.operation) for c in model.continuity
-                           if c.source in self.index and c.target in self.index]
-        self.capacity = []
-        for r in self.robots:
-            rs = state.get(r.name)
-            self.capacity.append(rs.energy if rs is not None and rs.energy is not None else r.energy_capacity)
-        self.uses_energy = any(c is not None for c in self.capacity)
-        self.loc0 = loc0
+    """The search's view of the instance: options, precedence, start states and travel as lists."""
+
+    def __init__(self, model: ir.Model, timing: Timing, instance: Instance | None = None):
+        if instance is None or instance.statistic != timing.statistic or instance.tick != timing.tick:
+            instance = Instance(model, timing.statistic, tick=timing.tick)
+        self.m, self.timing, self.instance = model, timing, instance
+        self.jobs = instance.job_objs
+        self.specs = instance.jobs
+        self.index = instance.job_index
+        self.robots = instance.robot_objs
+        self.options: list[list[tuple[ir.Plan, tuple[int, ...], int]]] = [
+            [(spec.plans[o.plan], o.robots, o.duration) for o in spec.options] for spec in self.specs]
+        self.preds = [list(spec.preds) for spec in self.specs]
+        self.succs = [list(spec.succs) for spec in self.specs]
+        self.release = [spec.release for spec in self.specs]
+        self.deadline = [spec.deadline for spec in self.specs]
+        self.free0 = [r.free for r in instance.robots]
+        self.loc0 = [r.location for r in instance.robots]
+        travel = instance.travel
+        self.start_travel = [[travel(r.index, r.location, spec.start) for spec in self.specs] for r in instance.robots]
+        self.travel = [[[travel(r.index, a.end, b.start) for b in self.specs] for a in self.specs]
+                       for r in instance.robots]
+        self.continuity = list(instance.continuity)
+        self.capacity = [r.capacity for r in instance.robots]
+        self.uses_energy = instance.uses_energy
         criteria = model.objective
         self.criterion = criteria[0] if criteria else "makespan"
 
@@ -115,23 +101,23 @@ class _Problem:
     def _energy_excess(self, order, choice) -> float:
         used = [0.0] * len(self.robots)
         where = list(self.loc0)
+        energy = self.instance.energy
+        none = self.instance.locations.none
         for j in order:
             plan, robots, _ = self.options[j][choice[j]]
-            job = self.jobs[j]
+            spec = self.specs[j]
             for op, r in zip(plan.operations, robots, strict=True):
-                robot = self.robots[r]
-                used[r] += robot.ability(op.operation).energy
-                used[r] += robot.travel_energy * max(0.0, self.m.distance(where[r], job.start) - robot.reach)
-                if job.end is not None:
-                    where[r] = job.end
+                used[r] += energy(r, op.operation, where[r], spec)
+                if spec.end != none:
+                    where[r] = spec.end
         return sum(PENALTY * max(0.0, u - c) for u, c in zip(used, self.capacity, strict=True) if c is not None)
 
 
 def improve(model: ir.Model, schedule: Schedule, seconds: float = 2.0, seed: int = 0,
-            timing: Timing | None = None) -> Schedule:
+            timing: Timing | None = None, instance: Instance | None = None) -> Schedule:
     """A schedule at least as good as ``schedule`` (same model), by local search for ``seconds``."""
-    timing = timing or Timing(model, schedule.duration, schedule.tick)
-    problem = _Problem(model, timing)
+    timing = timing or (instance.timing if instance is not None else Timing(model, schedule.duration, schedule.tick))
+    problem = _Problem(model, timing, instance)
     if len(problem.jobs) < 2 or any(not o for o in problem.options):
         return schedule
     order, choice = _initial(problem, schedule)

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from spdl import ir
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
-from spdl.semantics.timing import Timing
+from spdl.semantics.instance import Instance
 from spdl.structure import eligible_robots
 
 EPS = 1e-6
@@ -43,7 +43,8 @@ class _Verifier:
     def __init__(self, model: ir.Model, schedule: Schedule):
         self.m = model
         self.s = schedule
-        self.timing = Timing(model, schedule.duration, schedule.tick)
+        self.instance = Instance(model, schedule.duration, tick=schedule.tick)
+        self.timing = self.instance.timing
         self.tick = self.timing.tick
         self.out: list[Violation] = []
         self.jobs = {j.name: j for j in model.jobs}
@@ -143,27 +144,27 @@ class _Verifier:
             items.sort(key=lambda x: (x[0].start, x[0].end))
             sequence = [e for e, _ in items]
             self.sequences[robot] = sequence
-            state = self.m.state.robots.get(robot, ir.RobotState())
-            where = state.location or self.robots[robot].location
-            free = max(state.busy_until, 0.0)
+            inst = self.instance
+            start = inst.robots[inst.robot_index[robot]]
+            r = start.index
+            where = start.location
+            free = self.t(start.free)
             energy_used = 0.0
-            r = self.robots[robot]
             for (e, op) in items:
                 job = self.jobs[e.job]
-                travel = self.t(self.timing.travel(robot, where, job.start))
+                target = inst.locations.id(job.start)
+                travel = self.t(inst.travel(r, where, target))
                 if e.start < free + travel - EPS:
-                    previous = "its start" if free == state.busy_until and where is (state.location or r.location) else "its previous job"
+                    previous = "its start" if where == start.location and free == self.t(start.free) else "its previous job"
                     self.add("overlap" if e.start < free - EPS else "travel",
                              f"robot `{robot}` cannot start `{e.job}` at {e.start:g}: free at {free:g} after {previous}"
                              + (f", plus {travel:g} travel" if travel else ""),
                              [e.job], [robot], [free, e.start])
-                energy_used += r.travel_energy * max(0.0, self.m.distance(where, job.start) - r.reach)
-                ability = r.ability(op)
-                energy_used += ability.energy if ability else 0.0
+                energy_used += inst.travel_energy(r, where, target) + inst.op_energy(r, op)
                 free = max(free, e.end)
                 if job.end is not None:
-                    where = job.end
-            capacity = state.energy if state.energy is not None else r.energy_capacity
+                    where = inst.locations.id(job.end)
+            capacity = start.capacity
             if capacity is not None and energy_used > capacity + EPS:
                 self.add("energy", f"robot `{robot}` uses {energy_used:g} energy, more than its {capacity:g}", [], [robot])
 
