@@ -104,23 +104,27 @@ def parse_document(text: str, cls: type[T], code: str, what: str, name: str = "<
     except ValueError as error:  # anything else the decoder refuses
         return None, [Diagnostic(code, f"{what} {name} is not valid JSON: {error}")]
     problems: list[tuple[str, str]] = []
+    unshown = 0
     if duplicates:
         paths = _paths_of({id(d) for d, _ in duplicates}, data)
         problems += [(_join(paths.get(id(d), ()), key), "duplicate key") for d, key in duplicates]
     value: T | None = None
     try:
-        value = cls.model_validate(data, strict=True)
-    except ValidationError as error:
-        for p in error.errors(include_url=False):
-            loc = tuple(p.get("loc", ()))
-            if p.get("type") == "inconsistent":
-                problems += [(json_path(loc + tuple(sub)), message) for sub, message in p["ctx"]["problems"]]
-            else:
-                problems.append((json_path(loc), _message(p, literals)))
+        try:
+            value = cls.model_validate(data, strict=True)
+        except ValidationError as error:
+            errors = error.errors(include_url=False)
+            unshown = max(0, len(errors) - MAX_PROBLEMS)  # counted, not formatted: a garbage file has many
+            for p in errors[:MAX_PROBLEMS]:
+                loc = tuple(p.get("loc", ()))
+                if p.get("type") == "inconsistent":
+                    problems += [(json_path(loc + tuple(sub)), message) for sub, message in p["ctx"]["problems"]]
+                else:
+                    problems.append((json_path(loc), _message(p, literals)))
     except RecursionError:
         return None, [Diagnostic(code, f"{what} {name} is nested too deeply")]
     if problems:
-        return None, [problems_diagnostic(problems, name, code, what)]
+        return None, [problems_diagnostic(problems, name, code, what, unshown)]
     return value, []
 
 
@@ -134,12 +138,14 @@ def inconsistent(problems: Sequence[tuple[Loc, str]]) -> PydanticCustomError:
     return PydanticCustomError("inconsistent", "{text}", {"text": text, "problems": list(problems)})
 
 
-def problems_diagnostic(problems: Sequence[tuple[str, str]], name: str, code: str, what: str) -> Diagnostic:
-    """``(path, message)`` pairs as one diagnostic with a note per problem."""
+def problems_diagnostic(problems: Sequence[tuple[str, str]], name: str, code: str, what: str,
+                        unshown: int = 0) -> Diagnostic:
+    """``(path, message)`` pairs as one diagnostic with a note per problem (``unshown`` more counted only)."""
     notes = [f"{where}: {message}" for where, message in problems[:MAX_PROBLEMS]]
-    if len(problems) > MAX_PROBLEMS:
-        notes.append(f"... and {len(problems) - MAX_PROBLEMS} more")
-    count = f"{len(problems)} problem{'s' if len(problems) != 1 else ''}"
+    total = len(problems) + unshown
+    if total > len(notes):
+        notes.append(f"... and {total - len(notes)} more")
+    count = f"{total} problem{'s' if total != 1 else ''}"
     return Diagnostic(code, f"{what} {name} is invalid ({count})", notes=notes, help=HELP)
 
 
@@ -165,16 +171,19 @@ def _message(problem: dict, literals: dict[int, str]) -> str:
     return message
 
 
-def _preview(value: object, literals: dict[int, str], limit: int = 40) -> str:
+def _preview(value: object, literals: dict[int, str], limit: int = 40, depth: int = 0) -> str:
     """A short JSON rendering of a wrong value (bounded however large or deep it is)."""
-    if isinstance(value, float) and id(value) in literals:
+    if isinstance(value, list | dict) and depth >= 2:
+        shown = "[...]" if isinstance(value, list) else "{...}"
+    elif isinstance(value, float) and id(value) in literals:
         shown = literals[id(value)]
     elif isinstance(value, float) and not math.isfinite(value):
         shown = "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
     elif isinstance(value, str | int | float | bool) or value is None:
         shown = json.dumps(value, ensure_ascii=False)
     elif isinstance(value, list):
-        shown = "[" + ", ".join(_preview(v, literals, limit) for v in value[:4]) + (", ...]" if len(value) > 4 else "]")
+        items = ", ".join(_preview(v, literals, limit, depth + 1) for v in value[:4])
+        shown = "[" + items + (", ...]" if len(value) > 4 else "]")
     elif isinstance(value, dict):
         shown = "{" + ", ".join(f"{json.dumps(str(k), ensure_ascii=False)}: ..." for k in list(value)[:4])
         shown += ", ...}" if len(value) > 4 else "}"
