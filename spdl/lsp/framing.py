@@ -98,11 +98,12 @@ class FrameReader:
         self._skipped = 0
         return True
 
-    def _resync(self, why: str, *args: object) -> None:
-        """Log ``why``, then skip to the next header after the one that starts the buffer."""
+    def _resync(self, why: str, *args: object, skip: int = 1) -> None:
+        """Log ``why``, drop ``skip`` bytes (a well-formed but unusable block: all of it; garbage: one
+        byte, since a header may be glued to its end), then skip to the next header."""
         logger.error(why, *args)
-        del self._buf[:1]
-        self._skipped = 1
+        del self._buf[:skip]
+        self._skipped = skip
         self._scanning = True
 
     def _headers(self) -> bool:
@@ -129,11 +130,11 @@ class FrameReader:
             if name.strip().lower() == b"content-length":
                 value = value.strip()
                 if not value.isdigit() or (length is not None and int(value) != length):
-                    self._resync("dropped a frame with a bad Content-Length: %.40r", value)
+                    self._resync("dropped a frame with a bad Content-Length: %.40r", value, skip=end.end())
                     return True
                 length = int(value)
         if length is None:
-            self._resync("dropped a header block without Content-Length: %.80r", block)
+            self._resync("dropped a header block without Content-Length: %.80r", block, skip=end.end())
             return True
         del self._buf[: end.end()]
         if length > self.max_body:
