@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import stat
 import sys
 from collections.abc import Sequence
@@ -35,6 +36,7 @@ _MAX_INT_DIGITS = 300
 JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
 HELP = "the format is documented in docs/backends/cpsat.md"
 STDIN = "-"
+_PLAIN_KEY = re.compile(r"[A-Za-z_][\w#-]*")
 STDIN_NAME = "<stdin>"
 
 
@@ -153,7 +155,12 @@ def json_path(loc: Sequence[int | str]) -> str:
     """A pydantic location as a JSON path: ``("in_progress", 1, "until")`` → ``in_progress[1].until``."""
     path = ""
     for part in loc:
-        path += f"[{part}]" if isinstance(part, int) else (f".{part}" if path else str(part))
+        if isinstance(part, int):
+            path += f"[{part}]"
+        elif not _PLAIN_KEY.fullmatch(str(part)):
+            path += f"[{json.dumps(str(part), ensure_ascii=False)}]"  # a key with dots or spaces stays one key
+        else:
+            path += f".{part}" if path else str(part)
     return path or "the file"
 
 

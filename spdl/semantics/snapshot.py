@@ -27,7 +27,7 @@ from pydantic_core import PydanticCustomError
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
-from spdl.semantics.documents import JSON_SCHEMA, Loc, inconsistent, read_document
+from spdl.semantics.documents import JSON_SCHEMA, Loc, inconsistent, json_path, read_document
 from spdl.structure import precedence_graph
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
@@ -202,18 +202,19 @@ def check_snapshot(model: ir.Model, snapshot: Snapshot) -> list[Diagnostic]:
     dims = _dimensions(model)
     for name, rs in snapshot.robots.items():
         if name not in robots:
-            out.append(_problem(f"robots.{name}", f"snapshot names unknown robot `{name}`"))
+            out.append(_problem(json_path(("robots", name)), f"snapshot names unknown robot `{name}`"))
             continue
+        at = json_path(("robots", name, "at"))
         if isinstance(rs.at, str) and rs.at not in points:
-            out.append(_problem(f"robots.{name}.at", f"snapshot puts robot `{name}` at unknown point `{rs.at}`"))
+            out.append(_problem(at, f"snapshot puts robot `{name}` at unknown point `{rs.at}`"))
         elif isinstance(rs.at, list) and dims and len(rs.at) not in dims:
             have = " or ".join(str(d) for d in sorted(dims))
-            out.append(_problem(f"robots.{name}.at", f"snapshot puts robot `{name}` at {len(rs.at)} coordinates, "
+            out.append(_problem(at, f"snapshot puts robot `{name}` at {len(rs.at)} coordinates, "
                                 f"but the model's locations have {have}"))
         capacity = robots[name].energy_capacity
         if rs.energy is not None and capacity is not None and rs.energy > capacity:
-            out.append(_problem(f"robots.{name}.energy", f"robot `{name}` is given {rs.energy:g} energy, more "
-                                f"than its capacity {capacity:g}"))
+            out.append(_problem(json_path(("robots", name, "energy")), f"robot `{name}` is given {rs.energy:g} "
+                                f"energy, more than its capacity {capacity:g}"))
     return out
 
 

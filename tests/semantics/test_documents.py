@@ -264,6 +264,8 @@ def test_json_path():
     assert json_path(("in_progress", 1, "until")) == "in_progress[1].until"
     assert json_path(("robots", "gripper", "at", 0)) == "robots.gripper.at[0]"
     assert json_path(()) == "the file"
+    assert json_path(("robots", "arm.1", "at")) == 'robots["arm.1"].at'
+    assert json_path(("jobs", 0, "robots", "hold#2")) == "jobs[0].robots.hold#2"
 
 
 def test_snapshot_schema_is_documented():
