@@ -31,8 +31,7 @@ from spdl import ir
 from spdl.mdp import discretise as disc
 from spdl.mdp.kernels import DONE as JOB_DONE
 from spdl.mdp.kernels import FIN, Component, Kernel
-from spdl.semantics.timing import Timing
-from spdl.structure import eligible_robots, plan_staffable, precedence_graph
+from spdl.semantics.instance import Instance
 
 WAIT = 0
 DONE = 1
@@ -105,52 +104,40 @@ class Problem:
         self.options = options
         self.tick = float(model.tick)
         self.unit = model.units.time
-        self.timing = Timing(model, "mean", self.tick)
         self.notes: list[str] = []
         self._unsupported()
 
-        state = model.state
-        self.robot_objs = [r for r in model.robots if state.robots.get(r.name, ir.RobotState()).available]
+        # everything static comes from the semantic core: robots' start states, pending jobs,
+        # locations and travel, and each operation's eligible robots (carriers on a continuity source)
+        inst = self.instance = Instance(model, "mean", tick=self.tick)
+        avail = list(inst.available)
+        local = {r: i for i, r in enumerate(avail)}  # core robot index -> MDP robot index
+        self.robot_objs = [inst.robot_objs[r] for r in avail]
         self.robots = [r.name for r in self.robot_objs]
-        self.down = [r.name for r in model.robots if r.name not in self.robots]
+        self.down = [r.name for r in inst.robots if not r.available]
         self.robot_index = {n: i for i, n in enumerate(self.robots)}
-        done = set(state.jobs_done)
-        self.job_objs = [j for j in model.jobs if j.name not in done]
+        self.job_objs = inst.job_objs
         self.jobs = [j.name for j in self.job_objs]
-        self.job_index = {n: i for i, n in enumerate(self.jobs)}
-        graph = precedence_graph(model)
-        self.preds = [tuple(self.job_index[p] for p in graph.predecessors(j) if p in self.job_index) for j in self.jobs]
-        self.release = [self.timing.ticks(j.release) for j in self.job_objs]
+        self.job_index = dict(inst.job_index)
+        self.preds = [tuple(spec.preds) for spec in inst.jobs]
+        self.release = [spec.release for spec in inst.jobs]
         self.clock_cap = max(self.release, default=0)
 
         # locations: robots' starts and the jobs' ends; None (no location) is a location too
-        self.locations: list[ir.Location | None] = []
-        self._loc_key: dict = {}
-        self.robot_start = []
-        self.robot_busy = []
-        for r in self.robot_objs:
-            rs = state.robots.get(r.name, ir.RobotState())
-            self.robot_start.append(self.location_id(rs.location or r.location))
-            self.robot_busy.append(self.timing.ticks(rs.busy_until))
-        self.job_start = [self.location_id(j.start) for j in self.job_objs]
+        self.locations = inst.locations.table
+        self.robot_start = [inst.robots[r].location for r in avail]
+        self.robot_busy = [inst.robots[r].free for r in avail]
+        self.job_start = [spec.start for spec in inst.jobs]
         #: -1: the job has no location, its robots stay where they were
-        self.job_end = [self.location_id(j.end) if j.end is not None else -1 for j in self.job_objs]
-        n_loc = len(self.locations)
-        self.travel = np.zeros((len(self.robots), n_loc, n_loc), dtype=np.int64)
-        for ri, name in enumerate(self.robots):
-            for a in range(n_loc):
-                for b in range(n_loc):
-                    if a != b:
-                        try:
-                            self.travel[ri, a, b] = self.timing.travel(name, self.locations[a], self.locations[b])
-                        except ValueError as error:  # speed 0
-                            raise MdpError(str(error)) from None
+        self.job_end = [spec.end if spec.end != inst.locations.none else -1 for spec in inst.jobs]
+        try:
+            self.travel = np.stack([inst.travel_matrix(r) for r in avail]) if avail else \
+                np.zeros((0, len(self.locations), len(self.locations)), dtype=np.int64)
+        except ValueError as error:  # speed 0, or too many locations for a dense matrix
+            raise MdpError(str(error)) from None
 
         # continuity: (source job, target job, operation)
-        self.continuity = []
-        for c in model.continuity:
-            if c.source in self.job_index and c.target in self.job_index:
-                self.continuity.append((self.job_index[c.source], self.job_index[c.target], c.operation))
+        self.continuity = list(inst.continuity)
         self.cont_out: dict[tuple[int, str], int] = {}
         for ci, (a, _b, op) in enumerate(self.continuity):
             self.cont_out.setdefault((a, op), ci)
@@ -162,29 +149,14 @@ class Problem:
         self.plans: list[list[ir.Plan]] = []
         self.plan_ops: list[list[tuple[str, ...]]] = []
         self.eligible: list[list[list[tuple[int, ...]]]] = []
-        for ji, job in enumerate(self.job_objs):
-            plans, ops, elig = [], [], []
-            for plan in job.plans:
-                staffable = plan_staffable(model, job, plan, robots=self.robot_objs)
-                plans.append(plan)
-                ops.append(tuple(op.operation for op in plan.operations))
-                slots = []
-                for op in plan.operations:
-                    names = eligible_robots(model, job, op, self.robot_objs) if staffable else []
-                    ci = self.cont_out.get((ji, op.operation))
-                    if ci is not None:  # whoever does it here carries on in the target job
-                        target = self.job_objs[self.continuity[ci][1]]
-                        carriers = {r for p in target.plans for o in p.operations if o.operation == op.operation
-                                    for r in eligible_robots(model, target, o, self.robot_objs)}
-                        names = [n for n in names if n in carriers]
-                    slots.append(tuple(self.robot_index[n] for n in names))
-                elig.append(slots)
-            self.plans.append(plans)
-            self.plan_ops.append(ops)
+        for spec in inst.jobs:
+            self.plans.append(list(spec.plans))
+            self.plan_ops.append([tuple(op.operation for op in plan.operations) for plan in spec.plans])
+            elig = [[tuple(local[r] for r in slot) for slot in slots] for slots in spec.slots]
             self.eligible.append(elig)
             if not any(all(s for s in slots) for slots in elig):
                 extra = f" (robots down: {', '.join(self.down)})" if self.down else ""
-                raise MdpError(f"job `{job.name}` cannot be staffed with the robots available{extra}")
+                raise MdpError(f"job `{spec.name}` cannot be staffed with the robots available{extra}")
 
         # interning
         self.job_table: list = [None, None]
@@ -218,11 +190,7 @@ class Problem:
                               f"`{', '.join(m.objective)}` is not used")
 
     def location_id(self, loc: ir.Location | None) -> int:
-        key = None if loc is None else (loc.point, tuple(loc.coords))
-        if key not in self._loc_key:
-            self._loc_key[key] = len(self.locations)
-            self.locations.append(loc)
-        return self._loc_key[key]
+        return self.instance.locations.id(loc)
 
     def job_id(self, status: tuple) -> int:
         i = self.job_ids.get(status)
@@ -261,10 +229,8 @@ class Problem:
         return hit
 
     def carry(self, job: int, robot: int) -> int:
-        obj = self.job_objs[job]
-        if obj.kind != "move":
-            return 0
-        return self.timing.travel(self.robots[robot], obj.start, obj.end)
+        carry = self.instance.jobs[job].carry
+        return carry[self.instance.robot_index[self.robots[robot]]] if carry else 0
 
     def kernel(self, job: int, plan: int, robots: tuple[int, ...]) -> Kernel:
         key = (job, plan, robots)

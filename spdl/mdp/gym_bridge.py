@@ -58,7 +58,7 @@ from spdl.mdp.policy import MdpPolicy, UnknownState, encode
 from spdl.mdp.solve import Solution, solve
 from spdl.scheduling.schedule import operation_keys
 
-#: attempts the env samples at most (spdl.gym.core.MAX_ATTEMPTS)
+#: attempts the env samples at most (spdl.semantics.simulator.MAX_ATTEMPTS)
 MAX_ATTEMPTS = 1000
 #: the exact law of a table duration is given up (for the MDP's discretisation) past this many values
 MAX_SUPPORT = 200_000
@@ -169,7 +169,7 @@ def _table(d: dist.Distribution) -> list[tuple[float, float]] | None:
 
 
 def _rounded_law(ability: ir.Ability, tick: float) -> tuple[list[int], list[float]] | None:
-    """The exact law of the ticks the env samples for ``ability`` (``spdl.gym.core.Simulator._sample``:
+    """The exact law of the ticks the env samples for ``ability`` (``spdl.semantics.simulator.Simulator._sample``:
     per attempt ``max(0, duration + delay if minor)``, attempts summed in order while a major failure
     strikes, the sum rounded, at least one tick when positive); None when a piece is continuous."""
     base = _table(ability.duration)
@@ -488,7 +488,7 @@ def bridge_for(env, policy: MdpPolicy | None = None, options: MdpOptions | None 
                     raise BridgeError(f"job `{spec.name}` has a start but no end: the env leaves its robots at "
                                       "its start, the MDP where they were")
                 continue
-            if p._loc_key.get(key) != mine:
+            if p.instance.locations._ids.get(key) != mine:
                 raise BridgeError(f"job `{spec.name}` {what} elsewhere in the MDP than in the env")
     for _a, b, op in p.continuity:
         if any(ops.count(op) > 1 for ops in p.plan_ops[b]):

@@ -118,12 +118,12 @@ class MdpPolicy:
                 where = (ir.Location(point=rs.at, coords=points[rs.at].location) if isinstance(rs.at, str)
                          else ir.Location(coords=tuple(rs.at)))
                 key = (where.point, tuple(where.coords))
-                if key not in p._loc_key:
+                if key not in p.instance.locations._ids:
                     raise UnknownState(f"robot `{name}` is somewhere the MDP never takes it")
-                loc = p._loc_key[key]
+                loc = p.instance.locations._ids[key]
             robots[name] = {"status": "idle", "at": loc}
         jobs = {name: {"status": "done" if name in done else "waiting"} for name in p.jobs}
-        clock = min(p.timing.ticks(snapshot.time), p.clock_cap)
+        clock = min(p.instance.ticks(snapshot.time), p.clock_cap)
         return encode(p, {"clock": clock, "jobs": jobs, "robots": robots})
 
     def what_now(self, snapshot) -> tuple[list[dict], str]:
