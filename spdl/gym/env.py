@@ -222,9 +222,15 @@ class AssemblyEnv(gym.Env):
         sim = self.sim
         rec = _rewards.StepRecord()
         self.steps += 1
-        try:
-            a = int(np.asarray(action).reshape(-1)[0]) if not isinstance(action, int | np.integer) else int(action)
-        except (TypeError, ValueError, IndexError):
+        # only an integer is an action (docs/backends/gym.md): a Python or numpy integer, or an integer
+        # array of one element; a float (even 1.0), a bool or anything else is invalid (-1), not rounded
+        if isinstance(action, bool | np.bool_):
+            a = -1
+        elif isinstance(action, int | np.integer):
+            a = int(action)
+        elif isinstance(action, np.ndarray) and action.size == 1 and np.issubdtype(action.dtype, np.integer):
+            a = int(action.reshape(-1)[0])
+        else:
             a = -1
         valid = 0 <= a < self.n_actions and bool(self._mask[a])
         rec.invalid = not valid

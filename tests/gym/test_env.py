@@ -263,3 +263,24 @@ def test_bad_arguments():
                    {"visible": 0}, {"max_options": 0}):
         with pytest.raises(ValueError):
             AssemblyEnv(PAPER, **kwargs)
+
+
+def test_only_integers_are_actions():
+    """A float is invalid even when integral (1.0 is not rounded to action 1), and so are bools,
+    strings and arrays of more than one element; Python and numpy integers and one-element
+    integer arrays are actions."""
+    env = AssemblyEnv(PAPER, query="step", invalid_action_penalty=5.0)
+    env.reset(seed=0)
+    valid = np.flatnonzero(env.action_masks()[:-1])
+    a = int(valid[valid > 0][0])  # a valid action other than 0 (False and 0.0 would be 0)
+    for bad in (0.5, float(a), np.float32(a), np.float64(a), np.array(float(a)), True, False, np.bool_(True),
+                str(a), np.array([a, a]), np.array([], dtype=np.int64), [a], None):
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(bad)
+        assert info["invalid_action"], repr(bad)
+        assert env.sim.now == 1 and env.action_masks()[a], repr(bad)  # a penalised wait: nothing was assigned
+    for good in (a, np.int64(a), np.uint8(a), np.array(a), np.array([a], dtype=np.int32)):
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(good)
+        assert not info["invalid_action"], repr(good)
+        assert not env.action_masks()[a], repr(good)  # the job was assigned
