@@ -263,6 +263,8 @@ class Simulator:
         for _, operation in spec.continuity:
             for r, op in zip(opt.robots, opt.ops, strict=True):
                 if op == operation:
+                    if new & (1 << r):  # held for two targets: it cannot go straight to both
+                        return True
                     new |= 1 << r
         if not new:
             return False
