@@ -3,8 +3,10 @@
 1. The paper's experiment: 20 seeded random 50-job projects of
    examples/paper_rl.spd (20 x 20 grid, Table 2 times, three robots, travel at
    1 cell/step). Mean makespan of the dispatchers as the paper runs them (they
-   see the 3-job visible queue), of ECT with full knowledge (an offline
-   heuristic, for reference), and of CP-SAT (offline, full knowledge, 10 s,
+   see the 3-job visible queue, robots committed when idle — the same rules and
+   numbers as ``spdl simulate --durations mean``), of ECT with full knowledge
+   (idle commitment, and committed early: the list scheduler CP-SAT's warm start
+   uses), and of CP-SAT (offline, full knowledge, 10 s,
    2 workers), with CP-SAT's mean gap to its own lower bound.
 2. ft06 (optimum 55) and la01 (optimum 666) imported from the standard files.
 3. Time to compile examples/truss.spd and a 500-job model to a CpModel.
@@ -33,13 +35,15 @@ ROOT = Path(__file__).resolve().parents[1]
 def paper(projects: int, time_limit: float, workers: int) -> bool:
     model = spdl.load(ROOT / "examples" / "paper_rl.spd")
     window = get_scenario(model).visible
-    rows: dict[str, list[float]] = {"random": [], "greedy": [], "ect": [], "ect (full knowledge)": [], "cpsat": []}
+    rows: dict[str, list[float]] = {"random": [], "greedy": [], "ect": [], "ect (full knowledge)": [],
+                                    "ect (full, committed early)": [], "cpsat": []}
     gaps, elapsed = [], []
     for seed in range(projects):
         project = sample_project(model, seed=seed)
         for method in ("random", "greedy", "ect"):
             rows[method].append(dispatch(project, method, seed=seed, window=window).makespan)
         rows["ect (full knowledge)"].append(dispatch(project, "ect").makespan)
+        rows["ect (full, committed early)"].append(dispatch(project, "ect", commit="early").makespan)
         started = time.perf_counter()
         schedule = solve(project, Options(time_limit=time_limit, workers=workers, seed=seed))
         elapsed.append(time.perf_counter() - started)

@@ -16,7 +16,8 @@ def precedence_graph(model: ir.Model) -> nx.DiGraph:
     return graph
 
 
-def eligible_robots(model: ir.Model, job: ir.Job | ir.Template, op: ir.PlanOperation, robots=None) -> list[str]:
+def eligible_robots(model: ir.Model, job: ir.Job | ir.Template, op: ir.PlanOperation,
+                    robots: list[ir.Robot] | None = None) -> list[str]:
     """Robots that may do ``op`` in ``job``: they have the ability and pass every restriction."""
     robots = model.robots if robots is None else robots
     allowed_job = set(job.robots) if job.robots is not None else None
@@ -30,7 +31,7 @@ def eligible_robots(model: ir.Model, job: ir.Job | ir.Template, op: ir.PlanOpera
     ]
 
 
-def plan_staffable(model: ir.Model, job: ir.Job | ir.Template, plan: ir.Plan, cache: dict | None = None,
+def plan_staffable(model: ir.Model, job: ir.Job | ir.Template, plan: ir.Plan, cache: dict[tuple[tuple[str, ...], ...], bool] | None = None,
                    robots: list[ir.Robot] | None = None) -> bool:
     """Can distinct robots (of ``robots``, default all) cover every operation of ``plan``? (bipartite matching)"""
     candidates = [tuple(eligible_robots(model, job, op, robots)) for op in plan.operations]
@@ -52,4 +53,4 @@ def _matching_size(candidates: list[tuple[str, ...]]) -> int:
     for i, robots in enumerate(candidates):
         graph.add_edges_from((("op", i), ("robot", r)) for r in robots)
     matching = nx.bipartite.hopcroft_karp_matching(graph, top_nodes=ops)
-    return sum(1 for node in matching if node[0] == "op")
+    return int(sum(1 for node in matching if node[0] == "op"))

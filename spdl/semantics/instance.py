@@ -30,6 +30,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -107,7 +108,7 @@ class Locations:
 
     def __init__(self, model: ir.Model):
         self.model = model
-        self._ids: dict[tuple | None, int] = {}
+        self._ids: dict[tuple[str | None, tuple[float, ...]] | None, int] = {}
         self.table: list[ir.Location | None] = []
         self._distance: dict[tuple[int, int], float] = {}
         self.none = self.id(None)
@@ -164,11 +165,12 @@ class Instance:
         #: indices of the robots that are not down
         self.available: tuple[int, ...] = tuple(r.index for r in starts if r.available)
         self.uses_energy = any(r.capacity is not None for r in starts)
-        self._durations = {(i, a.operation): self.timing.duration(r.name, a.operation)
-                           for i, r in enumerate(self.robot_objs) for a in r.abilities}
+        self._durations: dict[tuple[int, str], int] = {
+            (i, a.operation): self.timing.duration(r.name, a.operation) or 0
+            for i, r in enumerate(self.robot_objs) for a in r.abilities}
         self._carriers: dict[tuple[str, str], set[str]] = {}
-        self._option_cache: dict = {}
-        self._staffable: dict = {}
+        self._option_cache: dict[object, Any] = {}
+        self._staffable: dict[tuple[tuple[str, ...], ...], bool] = {}
         done = set(model.state.jobs_done)
         self.job_objs: list[ir.Job] = [j for j in model.jobs if j.name not in done]
         self.jobs: list[JobSpec] = self._specs(model, self.job_objs)
@@ -251,12 +253,12 @@ class Instance:
         """Per plan, per operation: the available robots that may do it (only carriers where the
         operation is a continuity's source); an unstaffable plan gets empty slots."""
         available = [self.robot_objs[i] for i in self.available]
-        out = []
+        out: list[list[tuple[int, ...]]] = []
         for plan in job.plans:
             if not plan_staffable(self.model, job, plan, self._staffable, robots=available):
                 out.append([() for _ in plan.operations])
                 continue
-            slots = []
+            slots: list[tuple[int, ...]] = []
             for op in plan.operations:
                 names = eligible_robots(self.model, job, op, available)
                 if carriers and op.operation in carriers:
@@ -338,6 +340,6 @@ def job_type(job: ir.Job | ir.Template) -> str:
     return getattr(job, "kind", None) or job.name
 
 
-def _signature(job: ir.Job | ir.Template):
+def _signature(job: ir.Job | ir.Template) -> object:
     return (tuple((p.name, tuple((o.operation, tuple(o.robots) if o.robots is not None else None) for o in p.operations))
                   for p in job.plans), tuple(job.robots) if job.robots is not None else None)
