@@ -51,3 +51,66 @@ def test_distance_and_travel_semantics():
     a, b, c = (spdl.ir.Location(point=p.name, coords=p.location) for p in model.points)
     assert model.distance(a, b) == 7 and model.distance(a, c) == 10 and model.distance(c, a) == 10
     assert model.travel_time(model.robot("r"), a, b) == 3  # (7 - reach 1) / 2
+
+
+# ------------------------------------------------------------ every command as a function
+EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "block_and_post.spd"
+
+
+def test_solve_and_verify():
+    model = spdl.load(EXAMPLE)
+    schedule = spdl.solve(model, "ect", seed=3, duration="p90")
+    assert schedule.method == "ect" and schedule.duration == "p90" and spdl.verify(model, schedule) == []
+    seen = []
+    best = spdl.solve(EXAMPLE, time_limit=3, on_solution=lambda s, v: seen.append(v))
+    assert best.makespan == 43 and best.status == "optimal" and seen
+    with pytest.raises(spdl.ArgumentError, match="unknown method `magic`"):
+        spdl.solve(model, "magic")
+    with pytest.raises(spdl.ArgumentError, match="duration"):
+        spdl.solve(model, "ect", duration="median")
+
+
+def test_solve_from_a_state_and_a_scenario_without_jobs(root):
+    model = spdl.load(EXAMPLE)
+    snapshot = {"time": 5, "done": ["move_block"]}
+    schedule = spdl.solve(model, "ect", state=snapshot)
+    assert schedule.time == 5 and "move_block" not in schedule.by_job()
+    with pytest.raises(spdl.StateError):
+        spdl.solve(model, "ect", state={"robots": {"nobody": {"down": True}}})
+    with pytest.raises(spdl.SpdlError) as info:
+        spdl.solve(root / "examples" / "paper_rl.spd", "ect")
+    assert info.value.diagnostics[0].code == "E606" and "sample_project" in info.value.diagnostics[0].help
+
+
+def test_compile_mdp_and_schema():
+    model = spdl.load(EXAMPLE)
+    assert spdl.compile(model, "json", {"indent": 0}) == model.model_dump_json()
+    assert spdl.compile(model, "json", ["indent=0"]) == model.model_dump_json()
+    result = spdl.mdp(model)
+    assert result.summary["value"] == pytest.approx(result.solution.value(result.mdp.init))
+    assert result.summary["policy"] and result.written == []
+    assert spdl.schema("schedule")["title"] == "Schedule" and spdl.schema()["title"] == "Model"
+
+
+def test_mdp_is_both_the_package_and_the_function():
+    import spdl.mdp.build  # noqa: F401  (importing the subpackage must not hide the function)
+
+    assert callable(spdl.mdp) and spdl.mdp.MdpOptions is spdl.mdp.build.MdpOptions
+
+
+def test_simulate():
+    (stats,) = spdl.simulate(EXAMPLE, ["ect"], 2, durations="mean")
+    assert stats.policy == "ect" and len(stats.makespans) == 2
+    with pytest.raises(spdl.ArgumentError, match="unknown policy"):
+        spdl.simulate(EXAMPLE, ["nope"], 1)
+    with pytest.raises(spdl.ArgumentError):
+        spdl.simulate(EXAMPLE, ["ect"], 1, query="sometimes")
+
+
+def test_import_spdl_stays_light():
+    import subprocess
+    import sys
+
+    code = "import spdl, sys; print(sorted(m for m in ('ortools', 'gymnasium', 'scipy') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120).stdout
+    assert out.strip() == "[]"

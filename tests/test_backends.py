@@ -17,10 +17,12 @@ EXAMPLE = "examples/block_and_post.spd"
 @pytest.fixture
 def registry():
     """Leave the registry (and the plugin state) as the test found it."""
-    saved = dict(backends._registry), list(backends._load_errors), backends._plugins_loaded
+    saved = dict(backends._registry), list(backends._load_errors), backends._plugins_loaded, dict(backends._methods)
     yield backends
     backends._registry.clear()
     backends._registry.update(saved[0])
+    backends._methods.clear()
+    backends._methods.update(saved[3])
     backends._load_errors[:] = saved[1]
     backends._plugins_loaded = saved[2]
 
@@ -226,3 +228,62 @@ def test_real_entry_point_group_loads_cleanly(registry):
     registry._load_errors.clear()
     assert registry.load_plugins() == []
     assert "json" in registry.available()
+
+
+# ------------------------------------------------------------- typed options, methods
+def test_options_are_typed_and_converted_once():
+    settings = backends.parse_options(backends.get("cpsat"), ["warm_start=no", "objective=travel,makespan", "seed=4"])
+    assert settings.warm_start is False and settings.objective == ["travel", "makespan"] and settings.seed == 4
+    assert backends.parse_options(backends.get("cpsat"), settings) is settings
+    assert backends.parse_options(backends.get("mdp"), {"force": "yes"}).force is True
+    with pytest.raises(backends.OptionError) as info:
+        backends.parse_options(backends.get("gym"), ["querry=event"])
+    assert "no option `querry`" in str(info.value) and "query" in str(info.value) and "step (default)" in str(info.value)
+    with pytest.raises(backends.OptionError, match="KEY=VALUE"):
+        backends.parse_options(backends.get("json"), ["indent"])
+    # a plugin without typed options gets a dict of strings
+    assert backends.parse_options(Echo(), ["a=1"]) == {"a": "1"}
+
+
+def test_every_builtin_target_has_typed_options_and_accepts():
+    for backend in backends.backends():
+        assert issubclass(backend.Options, backends.BackendOptions), backend.name
+        assert backend.accepts(spdl.loads("")) == []
+        assert all(help_text for _, help_text in backends.options_of(backend)), backend.name
+
+
+def test_solve_methods_are_registered(model):
+    assert backends.methods() == ["cpsat", "greedy", "ect", "random"]
+    assert backends.get_method("cpsat") is backends.get("cpsat")
+    for name in ("greedy", "ect", "random"):
+        method = backends.get_method(name)
+        assert isinstance(method, backends.Method) and method.solve(model, {"seed": 1}).method == name
+    with pytest.raises(backends.UnknownBackendError, match="unknown method `ectt`; did you mean `ect`"):
+        backends.get_method("ectt")
+
+
+def test_a_method_only_plugin_and_what_a_target_refuses(registry, model):
+    from spdl.diagnostics import Diagnostic
+
+    class Nothing:
+        name = "nothing"
+        description = "no schedule at all"
+
+        def solve(self, model, options):
+            raise AssertionError
+
+    registry.register(Nothing())
+    assert "nothing" in registry.methods() and "nothing" not in registry.available()
+    registry.unregister("nothing")
+
+    class Picky(Echo):
+        name = "picky"
+
+        def accepts(self, model):
+            return [Diagnostic("E606", "picky does not take robots")] if model.robots else []
+
+    registry.register(Picky())
+    with pytest.raises(spdl.SpdlError) as info:
+        spdl.compile(model, "picky")
+    assert info.value.diagnostics[0].code == "E606"
+    assert spdl.compile(spdl.loads(""), "picky") == "None []"

@@ -91,8 +91,14 @@ def test_usage_errors_exit_2(capsys, argv):
 
 
 # -------------------------------------------------------------------- check
-def test_check_clean_file_is_silent(capsys):
-    assert run(capsys, "check", str(EXAMPLE)) == (0, "", "")
+def test_check_clean_file_says_so_in_one_line(capsys, tmp_path):
+    assert run(capsys, "check", str(EXAMPLE)) == (0, "", "1 file checked: no errors\n")
+    warns = write(tmp_path, "w.spd", WARNS)
+    code, out, err = run(capsys, "check", str(EXAMPLE), warns)
+    assert (code, out) == (0, "") and err.splitlines()[-1] == "2 files checked: no errors, 1 warning"
+    assert "\n1 warning\n" not in err  # one summary line, not two
+    code, out, err = run(capsys, "check", "--format", "json", str(EXAMPLE))
+    assert (code, err) == (0, "") and json.loads(out) == []  # machine formats: no summary line
 
 
 def test_check_error_shows_caret_under_the_span(capsys, in_tmp):
@@ -126,7 +132,7 @@ def test_check_warnings_only_exit_0(capsys, tmp_path):
     code, out, err = run(capsys, "check", write(tmp_path, "w.spd", WARNS))
     assert code == 0 and out == ""
     assert "warning[W001]" in err
-    assert err.splitlines()[-1] == "1 warning"
+    assert err.splitlines()[-1] == "1 file checked: no errors, 1 warning"
 
 
 def test_check_missing_file(capsys, tmp_path):
@@ -379,9 +385,11 @@ def test_broken_pipe_and_interrupt_are_quiet(capsys, monkeypatch):
     def interrupt(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "cmd_schema", pipe)
+    from spdl.cli import check as check_commands
+
+    monkeypatch.setattr(check_commands, "cmd_schema", pipe)
     assert run(capsys, "schema") == (1, "", "")
-    monkeypatch.setattr(cli, "cmd_schema", interrupt)
+    monkeypatch.setattr(check_commands, "cmd_schema", interrupt)
     assert run(capsys, "schema") == (130, "", "")
 
 
@@ -509,7 +517,7 @@ def test_console_script_check(tmp_path):
     assert proc.stdout == ""
     assert "^^^^^" in proc.stderr and "Traceback" not in proc.stderr
     ok = subprocess.run([*spdl_command(), "check", str(EXAMPLE)], capture_output=True, text=True, timeout=120)
-    assert (ok.returncode, ok.stdout, ok.stderr) == (0, "", "")
+    assert (ok.returncode, ok.stdout, ok.stderr) == (0, "", "1 file checked: no errors\n")
 
 
 def test_python_dash_m(tmp_path):

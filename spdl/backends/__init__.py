@@ -1,9 +1,14 @@
-"""Backends: what ``spdl compile --target NAME`` turns a model into.
+"""Backends: what ``spdl compile --target NAME`` turns a model into, and ``spdl solve --method NAME`` solves with.
 
-A backend is any object with the attributes of :class:`Backend`. The registry
-is explicit and ordered: the built-in backends are registered below, in the
-order ``available()`` lists them; third-party packages add theirs through the
-entry-point group ``spdl.backends``, e.g. in their ``pyproject.toml``::
+A compile target is any object with the attributes of :class:`Backend`; a solve
+method any object with those of :class:`Method` (a ``name``, a ``description``
+and ``solve(model, options) -> Schedule``); one object may be both (``cpsat``).
+:class:`BaseBackend` gives the optional parts (typed ``Options``, ``accepts``,
+``check_output``). The registry is explicit and ordered: the built-in backends
+are registered below, in the order ``available()`` and ``methods()`` list them;
+options are converted from ``KEY=VALUE`` strings once, by :func:`parse_options`,
+for every backend. Third-party packages add backends through the entry-point
+group ``spdl.backends``, e.g. in their ``pyproject.toml``::
 
     [project.entry-points."spdl.backends"]
     mytarget = "my_package.spdl_backend:MyBackend"
@@ -22,18 +27,30 @@ from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
 
+from pydantic import BaseModel
+
+from spdl import ir
 from spdl.backends.base import (
     ENTRY_POINT_GROUP,
     PLANNED,
     Backend,
     BackendError,
+    BackendOptions,
+    BaseBackend,
+    Method,
+    NoOptions,
     OptionError,
+    SolveOptions,
     TextBackend,
     UnknownBackendError,
+    option_help,
 )
+from spdl.backends.base import parse_options as _parse_options
+from spdl.diagnostics import Diagnostic
 
 # --------------------------------------------------------------------- registry
 _registry: dict[str, Backend] = {}
+_methods: dict[str, Method] = {}
 _plugins_loaded = False
 _load_errors: list[LoadError] = []
 
@@ -50,28 +67,55 @@ class LoadError:
         return f"cannot load backend plugin `{self.entry_point}` ({self.value}): {self.reason}"
 
 
+def _is_target(backend: object) -> bool:
+    return all(hasattr(backend, a) for a in ("compile", "write"))
+
+
+def _is_method(backend: object) -> bool:
+    return callable(getattr(backend, "solve", None))
+
+
 def _check(backend: object) -> Backend:
-    missing = [a for a in ("name", "description", "suffixes", "compile", "write") if not hasattr(backend, a)]
+    if _is_method(backend) and not _is_target(backend):
+        wanted: tuple[str, ...] = ("name", "description", "solve")
+    else:
+        wanted = ("name", "description", "suffixes", "compile", "write")
+    missing = [a for a in wanted if not hasattr(backend, a)]
     if missing:
         raise TypeError(f"{backend!r} is not a backend: it has no {', '.join(missing)}")
     if not isinstance(backend.name, str) or not backend.name:  # type: ignore[attr-defined]
         raise TypeError(f"{backend!r} is not a backend: its name must be a non-empty string")
-    if not callable(backend.compile) or not callable(backend.write):  # type: ignore[attr-defined]
+    if _is_target(backend) and (not callable(backend.compile) or not callable(backend.write)):  # type: ignore[attr-defined]
         raise TypeError(f"{backend!r} is not a backend: compile and write must be methods")
     return backend  # type: ignore[return-value]
 
 
-def register(backend: Backend, *, replace: bool = False) -> Backend:
-    """Add ``backend`` to the registry (after those already there); returns it."""
+def _taken(backend: object) -> bool:
+    name = backend.name  # type: ignore[attr-defined]
+    return ((_is_target(backend) and name in _registry and _registry[name] is not backend)
+            or (_is_method(backend) and name in _methods and _methods[name] is not backend))
+
+
+def _add(backend: object) -> None:
+    if _is_target(backend):
+        _registry[backend.name] = backend  # type: ignore[attr-defined,assignment]
+    if _is_method(backend):
+        _methods[backend.name] = backend  # type: ignore[attr-defined,assignment]
+
+
+def register(backend: object, *, replace: bool = False) -> Backend:
+    """Add ``backend`` to the registry (after those already there): as a compile target when it
+    compiles and writes, as a solve method when it has ``solve``; returns it."""
     backend = _check(backend)
-    if backend.name in _registry and not replace and _registry[backend.name] is not backend:
+    if _taken(backend) and not replace:
         raise ValueError(f"a backend named `{backend.name}` is already registered")
-    _registry[backend.name] = backend
+    _add(backend)
     return backend
 
 
 def unregister(name: str) -> None:
     _registry.pop(name, None)
+    _methods.pop(name, None)
 
 
 def _instantiate(obj: object) -> object:
@@ -100,10 +144,10 @@ def load_plugins(entry_points: Callable[[], Any] | None = None, *, force: bool =
         except Exception as error:
             _load_errors.append(LoadError(ep.name, where, f"{type(error).__name__}: {error}"))
             continue
-        if backend.name in _registry and _registry[backend.name] is not backend:
+        if _taken(backend):
             _load_errors.append(LoadError(ep.name, where, f"a backend named `{backend.name}` is already registered"))
             continue
-        _registry[backend.name] = backend
+        _add(backend)
     return list(_load_errors)
 
 
@@ -124,7 +168,7 @@ def backends() -> list[Backend]:
 
 
 def get(name: str) -> Backend:
-    """The backend called ``name``; :class:`UnknownBackendError` says what is available instead."""
+    """The compile target called ``name``; :class:`UnknownBackendError` says what is available instead."""
     if name in _registry:
         return _registry[name]
     load_plugins()
@@ -134,12 +178,102 @@ def get(name: str) -> Backend:
         raise UnknownBackendError(name, list(_registry)) from None
 
 
+def methods() -> list[str]:
+    """Names of every solve method (``spdl solve --method``), in registration order."""
+    load_plugins()
+    return list(_methods)
+
+
+def solve_methods() -> list[Method]:
+    load_plugins()
+    return list(_methods.values())
+
+
+def get_method(name: str) -> Method:
+    """The solve method called ``name``; :class:`UnknownBackendError` lists the methods there are."""
+    if name not in _methods:
+        load_plugins()
+    try:
+        return _methods[name]
+    except KeyError:
+        raise UnknownBackendError(name, list(_methods), kind="method") from None
+
+
+def method_description(method: object) -> str:
+    """How ``spdl solve --method`` describes a method (a target that also solves may say it differently)."""
+    return str(getattr(method, "solve_description", None) or getattr(method, "description", ""))
+
+
+def parse_options(backend: object, given: Any = None) -> Any:
+    """``given`` (``KEY=VALUE`` strings, a mapping, or already options) as ``backend``'s compile options:
+    its typed ``Options`` when it has them, else a dict (plugins without typed options)."""
+    own = getattr(backend, "parse_options", None)
+    if callable(own):
+        return own(given)
+    options = getattr(backend, "Options", None)
+    if isinstance(options, type) and issubclass(options, BaseModel):
+        return _parse_options(options, given, what=f"the {getattr(backend, 'name', '?')} target")
+    return BaseBackend.parse_options(BaseBackend(), given)
+
+
+def solve_options(method: object, given: Any = None) -> Any:
+    """``given`` as ``method``'s solve options (its ``SolveOptions``, by default :class:`SolveOptions`)."""
+    options = getattr(method, "SolveOptions", None) or SolveOptions
+    return _parse_options(options, given, what=f"the {getattr(method, 'name', '?')} method")
+
+
+def options_of(backend: object, solve: bool = False) -> list[tuple[str, str]]:
+    """``(key, help)`` of a backend's options (compile options, or with ``solve`` its solve options)."""
+    options = (getattr(backend, "SolveOptions", None) or SolveOptions) if solve else getattr(backend, "Options", None)
+    if isinstance(options, type) and issubclass(options, BaseModel):
+        return option_help(options)
+    return [(k, str(v)) for k, v in dict(getattr(backend, "options", None) or {}).items()]
+
+
+def accepts(backend: object, model: ir.Model) -> list[Diagnostic]:
+    """What ``backend`` refuses in ``model`` (nothing for backends that do not say)."""
+    check = getattr(backend, "accepts", None)
+    return list(check(model)) if callable(check) else []
+
+
+class DispatchMethod:
+    """A list-scheduling heuristic as a solve method (:func:`spdl.scheduling.dispatch.dispatch`)."""
+
+    SolveOptions = SolveOptions
+    #: a heuristic does not plan for deadlines: a missed one is a limit of the method, not a bug
+    heuristic = True
+
+    def __init__(self, name: str, description: str):
+        self.name = name
+        self.description = description
+
+    def solve(self, model: ir.Model, options: Any = None):
+        """The dispatcher's schedule; E604 when it gets stuck."""
+        from spdl.diagnostics import SpdlError
+        from spdl.scheduling import dispatch as dispatching
+        from spdl.semantics.timing import Timing
+
+        settings = solve_options(self, options)
+        try:
+            return dispatching.dispatch(model, self.name, timing=Timing(model, settings.duration), seed=settings.seed)
+        except dispatching.DispatchError as error:
+            raise SpdlError([Diagnostic("E604", f"the {self.name} dispatcher found no schedule: {error}",
+                                        help="try the cpsat method (`--method cpsat`), which also explains "
+                                             "why a model is infeasible")]) from None
+
+    def __repr__(self) -> str:
+        return f"<spdl solve method {self.name!r}>"
+
+
 # built-in backends, in the order they are listed
 from spdl.backends.cpsat_target import CpsatBackend  # noqa: E402
 from spdl.backends.json_target import JsonBackend  # noqa: E402
 
 register(JsonBackend())
 register(CpsatBackend())
+register(DispatchMethod("greedy", "a dispatcher (the paper's greedy): the first ready job in model order, on the fastest capable robots"))
+register(DispatchMethod("ect", "a dispatcher: the ready job, plan and robots that complete earliest, travel and waiting included"))
+register(DispatchMethod("random", "a dispatcher: a random ready job, plan and robots (seeded by --seed)"))
 
 from spdl.backends.gym_target import GymBackend  # noqa: E402  (Gymnasium is imported on compile)
 
@@ -154,15 +288,29 @@ __all__ = [
     "PLANNED",
     "Backend",
     "BackendError",
+    "BackendOptions",
+    "BaseBackend",
+    "DispatchMethod",
     "LoadError",
+    "Method",
+    "NoOptions",
     "OptionError",
+    "SolveOptions",
     "TextBackend",
     "UnknownBackendError",
+    "accepts",
     "available",
     "backends",
     "get",
+    "get_method",
     "load_errors",
     "load_plugins",
+    "method_description",
+    "methods",
+    "options_of",
+    "parse_options",
     "register",
+    "solve_methods",
+    "solve_options",
     "unregister",
 ]

@@ -13,102 +13,82 @@ from __future__ import annotations
 
 import io
 import os
-import re
 import tempfile
 from pathlib import Path
 from typing import IO, Any
 
+from pydantic import Field, field_validator
+
 from spdl import ir
-from spdl.backends.base import BackendError, OptionError
-
-#: ``mean``, or a quantile in whole percent ``p1`` .. ``p99``
-DURATION = re.compile(r"mean|p([1-9]|[1-9][0-9])")
-OBJECTIVES = ("makespan", "weighted_completion", "travel")
-TRUE = ("1", "true", "yes", "on")
-FALSE = ("0", "false", "no", "off")
-
-
-def check_duration(value: str) -> str:
-    """``value`` if it names a duration statistic; :class:`ValueError` otherwise."""
-    if not isinstance(value, str) or not DURATION.fullmatch(value):
-        raise ValueError(f"the duration statistic is `mean` or a percentile `p1` .. `p99` (e.g. `p90`), not `{value}`")
-    return value
+from spdl.backends.base import (  # noqa: F401  (DURATION, OBJECTIVES: re-exported from their old place)
+    DURATION,
+    OBJECTIVES,
+    BackendError,
+    BackendOptions,
+    BaseBackend,
+    OptionError,
+    check_duration,
+    check_objective,
+    parse_options,
+    suffix_of,
+)
 
 
-def check_objective(value: str | list[str]) -> list[str]:
-    """``makespan,travel`` → ``["makespan", "travel"]``; :class:`ValueError` for unknown criteria."""
-    items = value if isinstance(value, list) else [v.strip() for v in str(value).split(",")]
-    if not items or any(not v for v in items):
-        raise ValueError(f"an objective is a comma-separated list of {', '.join(OBJECTIVES)}")
-    for item in items:
-        if item not in OBJECTIVES:
-            raise ValueError(f"unknown objective `{item}`; use {', '.join(OBJECTIVES)} (comma-separated)")
-    if len(set(items)) != len(items):
-        raise ValueError("an objective criterion is listed twice")
-    return items
+class CpsatOptions(BackendOptions):
+    """The compile options of the cpsat target (``-O key=value``)."""
+
+    duration: str = Field("mean", description="the duration statistic: mean (default) or p1 .. p99")
+    objective: list[str] | None = Field(
+        None, description="criteria to minimise, comma-separated (default: the model's); the first is the objective")
+    warm_start: bool = Field(True, description="hint the model with a dispatcher's schedule (default true)")
+    improve_seconds: float = Field(0.0, ge=0, allow_inf_nan=False,
+                                   description="seconds of local search on the warm start (default 0 when compiling)")
+    seed: int = Field(0, description="the random seed of the local search (default 0)")
+
+    @field_validator("duration")
+    @classmethod
+    def _duration(cls, value: str) -> str:
+        return check_duration(value)
+
+    @field_validator("objective", mode="before")
+    @classmethod
+    def _objective(cls, value: Any) -> Any:
+        return None if value is None else check_objective(value)
 
 
-class CpsatBackend:
+class CpsatBackend(BaseBackend):
     name = "cpsat"
     description = "a CP-SAT model (OR-Tools) of the scheduling problem: .pb binary or .pbtxt text"
     suffixes = (".pb", ".pbtxt")
-
-    #: option → what it does
-    options = {
-        "duration": "the duration statistic: mean (default) or p1 .. p99",
-        "objective": "criteria to minimise, comma-separated (default: the model's); the first is the objective",
-        "warm_start": "hint the model with a dispatcher's schedule (default true)",
-        "improve_seconds": "seconds of local search on the warm start (default 0 when compiling)",
-        "seed": "the random seed of the local search (default 0)",
-    }
+    Options = CpsatOptions
+    strict_suffixes = True
+    #: how ``spdl solve --method cpsat`` is described
+    solve_description = "optimise with CP-SAT (optimal, or the best schedule with its lower bound and gap)"
 
     # ------------------------------------------------------------------ compile
-    def compile(self, model: ir.Model, options: dict[str, Any] | None = None):
+    def compile(self, model: ir.Model, options: Any = None):
         """A :class:`spdl.backends.cpsat.Compiled` (``.cp`` is the CpModel)."""
-        settings = self._options(dict(options or {}))
+        settings: CpsatOptions = self.parse_options(options)
         try:
             from spdl.backends import cpsat
         except ImportError as error:  # pragma: no cover - ortools is a dependency
             raise BackendError(f"the cpsat target needs OR-Tools (pip install ortools): {error}") from None
-        compiled = cpsat.compile_model(model, cpsat.Options(**settings))
-        criteria = list(settings.get("objective") or model.objective)
+        compiled = cpsat.compile_model(model, cpsat.Options(**settings.model_dump()))
+        criteria = list(settings.objective or model.objective)
         if compiled.jobs:
             compiled.cp.minimize(compiled.objectives[criteria[0]])
         compiled.criteria = criteria  # type: ignore[attr-defined]
         return compiled
 
-    def _options(self, options: dict[str, Any]) -> dict[str, Any]:
-        unknown = sorted(set(options) - set(self.options))
-        if unknown:
-            raise OptionError(f"the cpsat target has no option {', '.join(f'`{u}`' for u in unknown)}; "
-                              f"options: {', '.join(self.options)}")
-        settings: dict[str, Any] = {"improve_seconds": 0.0}
-        try:
-            if "duration" in options:
-                settings["duration"] = check_duration(options["duration"])
-            if "objective" in options:
-                settings["objective"] = check_objective(options["objective"])
-        except ValueError as error:
-            raise OptionError(str(error)) from None
-        if "warm_start" in options:
-            value = str(options["warm_start"]).strip().lower()
-            if value not in TRUE + FALSE:
-                raise OptionError(f"`warm_start` is true or false, not {options['warm_start']!r}")
-            settings["warm_start"] = value in TRUE
-        if "improve_seconds" in options:
-            try:
-                seconds = float(options["improve_seconds"])
-            except (TypeError, ValueError):
-                raise OptionError(f"`improve_seconds` must be a number, not {options['improve_seconds']!r}") from None
-            if not 0 <= seconds < float("inf"):
-                raise OptionError("`improve_seconds` must be zero or positive")
-            settings["improve_seconds"] = seconds
-        if "seed" in options:
-            try:
-                settings["seed"] = int(options["seed"])
-            except (TypeError, ValueError):
-                raise OptionError(f"`seed` must be a whole number, not {options['seed']!r}") from None
-        return settings
+    # -------------------------------------------------------------------- solve
+    def solve(self, model: ir.Model, options: Any = None):
+        """CP-SAT's schedule: optimal, or the best found in the time limit with its bound."""
+        settings = parse_options(self.SolveOptions, options, what="the cpsat method")
+        from spdl.backends import cpsat
+
+        return cpsat.solve(model, cpsat.Options(time_limit=settings.time_limit, workers=settings.workers,
+                                                seed=settings.seed, duration=settings.duration,
+                                                objective=settings.objective, on_solution=settings.on_solution))
 
     # -------------------------------------------------------------------- write
     def check_output(self, path: str | os.PathLike[str]) -> None:
@@ -116,7 +96,7 @@ class CpsatBackend:
         suffix = Path(path).suffix.lower()
         if suffix not in self.suffixes:
             raise OptionError(f"the cpsat target writes `.pb` (binary) or `.pbtxt` (text) files, "
-                              f"not `{Path(path).suffix or Path(path).name}`")
+                              f"not `{suffix_of(path)}`")
 
     def write(self, result: object, destination: str | os.PathLike[str] | IO[Any]) -> None:
         """A path ending in ``.pb`` gets the binary proto, ``.pbtxt`` the text form; a text stream
@@ -153,6 +133,3 @@ class CpsatBackend:
         data["objective"] = list(getattr(compiled, "criteria", model.objective))
         data["warm_start"] = compiled.warm.makespan if compiled.warm is not None else None
         return data
-
-    def __repr__(self) -> str:
-        return f"<spdl backend {self.name!r}>"

@@ -14,37 +14,43 @@ import io
 import json
 import os
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal
+
+from pydantic import Field
 
 from spdl import ir
-
-TRUE = ("1", "true", "yes", "on")
-FALSE = ("0", "false", "no", "off")
+from spdl.backends.base import BackendOptions, BaseBackend
 
 
-class GymBackend:
+class GymOptions(BackendOptions):
+    """The environment's keyword arguments (``-O key=value``); unset ones keep the environment's defaults."""
+
+    jobs: Literal["auto", "model", "scenario"] | None = Field(None, description="auto (default), model or scenario")
+    scenario: str | None = Field(None, description="the scenario to sample (default: the first)")
+    query: Literal["step", "event"] | None = Field(None, description="step (default) or event")
+    observation: Literal["dict", "flat"] | None = Field(None, description="dict (default) or flat")
+    reward: str | None = Field(None, description="base (default), expanded, makespan or sparse")
+    distances: bool | None = Field(None, description="robot-to-job distances in the observation (default true)")
+    projections: bool | None = Field(None,
+                                     description="projected completion per option in the observation (default false)")
+    visible: int | None = Field(None, ge=1, description="the visible window (default: the scenario's, or every job)")
+    durations: str | None = Field(None, description="sample (default), mean or p1 .. p99")
+    max_options: int | None = Field(None, ge=1, description="options per visible job in the action space (default 32)")
+    travel: bool | None = Field(None, description="whether robots travel (default: the scenario's travel, else true)")
+
+
+class GymBackend(BaseBackend):
     name = "gym"
     description = "a Gymnasium environment (spdl/Assembly-v0): checks the model compiles and describes its spaces"
     suffixes = (".json", ".txt")
+    Options = GymOptions
+    strict_suffixes = True
 
-    options = {
-        "jobs": "auto (default), model or scenario",
-        "scenario": "the scenario to sample (default: the first)",
-        "query": "step (default) or event",
-        "observation": "dict (default) or flat",
-        "reward": "base (default), expanded, makespan or sparse",
-        "distances": "robot-to-job distances in the observation (default true)",
-        "projections": "projected completion per option in the observation (default false)",
-        "visible": "the visible window (default: the scenario's, or every job)",
-        "durations": "sample (default), mean or p1 .. p99",
-        "max_options": "options per visible job in the action space (default 32)",
-        "travel": "whether robots travel (default: the scenario's travel, else true)",
-    }
-
-    def compile(self, model: ir.Model, options: dict[str, Any] | None = None):
+    def compile(self, model: ir.Model, options: Any = None):
         from spdl.backends.base import BackendError, OptionError
 
-        kwargs = self._options(dict(options or {}), OptionError)
+        settings: GymOptions = self.parse_options(options)
+        kwargs = settings.model_dump(exclude_none=True)
         try:
             import warnings
 
@@ -60,26 +66,23 @@ class GymBackend:
             raise OptionError(str(error)) from None
         return env
 
-    def _options(self, options: dict[str, Any], OptionError) -> dict[str, Any]:
-        unknown = sorted(set(options) - set(self.options))
-        if unknown:
-            raise OptionError(f"the gym target has no option {', '.join(f'`{u}`' for u in unknown)}; "
-                              f"options: {', '.join(self.options)}")
-        out: dict[str, Any] = {}
-        for key, value in options.items():
-            text = str(value).strip()
-            if key in ("distances", "projections", "travel"):
-                if text.lower() not in TRUE + FALSE:
-                    raise OptionError(f"`{key}` is true or false, not {value!r}")
-                out[key] = text.lower() in TRUE
-            elif key in ("visible", "max_options"):
-                try:
-                    out[key] = int(text)
-                except ValueError:
-                    raise OptionError(f"`{key}` must be a whole number, not {value!r}") from None
-            else:
-                out[key] = text
-        return out
+    # -------------------------------------------------------------------- simulate
+    #: the policies :meth:`simulate` runs (spdl.gym.simulate.POLICIES, repeated so that checking names stays light)
+    policies = ("random", "greedy", "ect", "cpsat", "mdp")
+
+    def simulate(self, model: ir.Model, policies: list[str], episodes: int, seed: int = 0, **settings: Any):
+        """Makespan statistics of ``policies`` over ``episodes`` episodes (:func:`spdl.gym.simulate.simulate`);
+        :class:`OptionError` for environment settings it does not take."""
+        from spdl.backends.base import OptionError
+        from spdl.gym.env import AssemblyEnv
+        from spdl.gym.simulate import simulate
+
+        env_settings = {k: settings[k] for k in ("jobs", "scenario", "query", "durations") if k in settings}
+        try:
+            AssemblyEnv(model, distances=False, observation="flat", **env_settings)
+        except ValueError as error:
+            raise OptionError(str(error)) from None
+        return simulate(model, policies, episodes, seed, **settings)
 
     # ------------------------------------------------------------------ description
     def describe(self, env) -> dict[str, Any]:
@@ -137,10 +140,10 @@ class GymBackend:
         return "\n".join(lines) + "\n"
 
     def check_output(self, path: str | os.PathLike[str]) -> None:
-        from spdl.backends.base import OptionError
+        from spdl.backends.base import OptionError, suffix_of
 
         if Path(path).suffix.lower() not in self.suffixes:
-            raise OptionError(f"the gym target writes a `.json` or `.txt` description, not `{Path(path).suffix or Path(path).name}`")
+            raise OptionError(f"the gym target writes a `.json` or `.txt` description, not `{suffix_of(path)}`")
 
     def write(self, result: object, destination: str | os.PathLike[str] | IO[Any]) -> None:
         if isinstance(destination, str | os.PathLike):
@@ -154,6 +157,3 @@ class GymBackend:
             destination.write(self.text(result).encode("utf-8"))
         else:
             destination.write(self.text(result))
-
-    def __repr__(self) -> str:
-        return f"<spdl backend {self.name!r}>"

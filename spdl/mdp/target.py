@@ -10,74 +10,67 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Literal
+
+from pydantic import Field
 
 from spdl import ir
+from spdl.backends.base import BackendError, BackendOptions, BaseBackend, OptionError, suffix_of
+
+#: the default of ``max_states`` (spdl.mdp.build.MAX_STATES, repeated so that listing options stays light)
+MAX_STATES = 2_000_000
 
 
-class MdpBackend:
+class MdpTargetOptions(BackendOptions):
+    """The mdp target's options (``-O key=value``); those of :class:`spdl.mdp.build.MdpOptions` plus ``force``."""
+
+    max_states: int = Field(MAX_STATES, ge=1, description="refuse beyond this many states (default 2000000)")
+    tick: float | None = Field(None, gt=0, allow_inf_nan=False,
+                               description="the tick in model time units (default: the model's)")
+    commit: Literal["early", "ready"] = Field(
+        "early", description="early (default: robots may be committed ahead of a job's predecessors) or ready")
+    restarts: Literal["fold", "loop"] = Field(
+        "fold", description="fold (default: restarts folded into durations, acyclic) or loop (restarts as cycles)")
+    advance: Literal["event", "tick"] = Field(
+        "event", description="event (default: jump to the next tick where something can happen) or tick")
+    tail: float = Field(1e-9, ge=0, lt=0.01, description="probability mass cut from each duration's tails (default 1e-9)")
+    force: bool = Field(False, description="build even when the size estimate exceeds max_states (stopping there)")
+
+
+class MdpBackend(BaseBackend):
     name = "mdp"
     description = "the explicit MDP (minimum expected makespan): Storm .drn, PRISM explicit .tra (+ .sta .lab .srew .trew), numpy .npz"
     suffixes = (".drn", ".tra", ".npz")
+    Options = MdpTargetOptions
+    strict_suffixes = True
 
-    options = {
-        "max_states": "refuse beyond this many states (default 2000000)",
-        "tick": "the tick in model time units (default: the model's)",
-        "commit": "early (default: robots may be committed ahead of a job's predecessors) or ready",
-        "restarts": "fold (default: restarts folded into durations, acyclic) or loop (restarts as cycles)",
-        "advance": "event (default: jump to the next tick where something can happen) or tick",
-        "tail": "probability mass cut from each duration's tails (default 1e-9)",
-        "force": "build even when the size estimate exceeds max_states (stopping there), true or false",
-    }
-
-    def _settings(self, options: dict[str, Any]):
-        from spdl.backends.base import OptionError
+    def _settings(self, options: Any):
         from spdl.mdp.build import MdpOptions
 
-        unknown = sorted(set(options) - set(self.options))
-        if unknown:
-            raise OptionError(f"the mdp target has no option {', '.join(f'`{u}`' for u in unknown)}; "
-                              f"options: {', '.join(self.options)}")
-        settings: dict[str, Any] = {}
-        try:
-            if "max_states" in options:
-                settings["max_states"] = int(options["max_states"])
-            if "tick" in options:
-                settings["tick"] = float(options["tick"])
-            if "tail" in options:
-                settings["tail"] = float(options["tail"])
-        except (TypeError, ValueError):
-            raise OptionError("`max_states` is a whole number; `tick` and `tail` are numbers") from None
-        for key in ("commit", "restarts", "advance"):
-            if key in options:
-                settings[key] = str(options[key])
-        force = str(options.get("force", "false")).strip().lower()
-        if force not in ("1", "true", "yes", "on", "0", "false", "no", "off"):
-            raise OptionError(f"`force` is true or false, not {options['force']!r}")
-        opts = MdpOptions(**settings, progress=None)
+        settings: MdpTargetOptions = self.parse_options(options)
+        values = settings.model_dump()
+        force = values.pop("force")
+        opts = MdpOptions(**values, progress=None)
         try:
             opts.check()
         except Exception as error:
             raise OptionError(str(error)) from None
-        return opts, force in ("1", "true", "yes", "on")
+        return opts, force
 
-    def compile(self, model: ir.Model, options: dict[str, Any] | None = None):
+    def compile(self, model: ir.Model, options: Any = None):
         """The built :class:`spdl.mdp.build.Mdp`."""
-        from spdl.backends.base import BackendError
         from spdl.mdp.build import MdpError, build
 
-        opts, force = self._settings(dict(options or {}))
+        opts, force = self._settings(options)
         try:
             return build(model, opts, force=force)
         except MdpError as error:
             raise BackendError(str(error)) from None
 
     def check_output(self, path: str | os.PathLike[str]) -> None:
-        from spdl.backends.base import OptionError
-
         if Path(path).suffix.lower() not in self.suffixes:
             raise OptionError(f"the mdp target writes .drn (Storm), .tra (PRISM explicit files) or .npz (numpy), "
-                              f"not `{Path(path).suffix or Path(path).name}`")
+                              f"not `{suffix_of(path)}`")
 
     def write(self, result: object, destination: str | os.PathLike[str] | IO[Any]) -> None:
         from spdl.mdp.export import write
@@ -85,6 +78,3 @@ class MdpBackend:
         if isinstance(destination, str | os.PathLike):
             self.check_output(destination)
         write(result, destination)  # type: ignore[arg-type]
-
-    def __repr__(self) -> str:
-        return f"<spdl backend {self.name!r}>"

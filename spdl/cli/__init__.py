@@ -1,0 +1,184 @@
+"""The ``spdl`` command line: a thin face over :mod:`spdl.api` (arguments in, printing out).
+
+Exit codes (every command):
+
+* 0 — success (warnings allowed);
+* 1 — the input has errors (diagnostics were printed), or ``fmt --check`` found files to reformat;
+* 2 — usage errors: bad arguments, an unknown or unavailable target;
+* 3 — an internal error (a bug in spdl; please report it).
+
+Results go to stdout, diagnostics and messages to stderr; machine-readable
+diagnostics (``check --format json|sarif|github``) go to stdout, and so do the
+errors of a ``compile``, ``solve`` or ``verify`` run with ``--format json``.
+
+One module per command group: :mod:`~spdl.cli.check` (check, fmt, schema, graph),
+:mod:`~spdl.cli.compile`, :mod:`~spdl.cli.solve` (solve, verify, import),
+:mod:`~spdl.cli.simulate`, :mod:`~spdl.cli.mdp`, :mod:`~spdl.cli.lsp`; what they
+share is in :mod:`~spdl.cli.common`. Targets and solve methods come from the
+backend registry (:mod:`spdl.backends`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import difflib
+import os
+import re
+import sys
+from collections.abc import Callable, Sequence
+
+from spdl import __version__
+from spdl.cli import check, compile, lsp, mdp, simulate, solve
+from spdl.cli.common import (
+    EXIT_ERRORS,
+    EXIT_INTERNAL,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_USAGE,
+    STDIN,
+    STDIN_NAME,
+    CommandFailed,
+    Output,
+    Source,
+    UsageError,
+    count_arg,
+    error,
+    message,
+    positive_arg,
+    print_diagnostics,
+    read_source,
+)
+from spdl.diagnostics import SpdlError
+
+#: the command groups, in the order ``spdl --help`` lists their commands
+GROUPS = (check, compile, solve, simulate, mdp, lsp)
+
+_INVALID_CHOICE = re.compile(r"argument (?P<what>[^:]+): invalid choice: '(?P<given>[^']*)' \(choose from (?P<choices>.*)\)")
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors say which subcommand's ``--help`` to read, and suggest a close name."""
+
+    def error(self, text: str):  # type: ignore[override]
+        found = _INVALID_CHOICE.search(text)
+        if found:
+            choices = re.findall(r"'([^']*)'", found["choices"])
+            given = found["given"]
+            if found["what"] == "COMMAND":
+                text = f"unknown command `{given}`"
+            else:
+                text = f"argument {found['what']}: invalid choice `{given}` (choose from {', '.join(choices)})"
+            close = difflib.get_close_matches(given, choices, n=1)
+            if close:
+                text += f"; did you mean `{close[0]}`?"
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {text}\n(see `{self.prog} --help`)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="spdl",
+        description="Check, format, compile and schedule .spd models of multi-robot assembly problems.",
+        epilog="exit codes: 0 ok, 1 errors in the input, 2 usage error, 3 internal error. "
+               "Run `spdl COMMAND --help` for a command's options.",
+    )
+    parser.add_argument("--version", action="version", version=f"spdl {__version__}")
+    parser.add_argument("--color", choices=("auto", "always", "never"), default="auto",
+                        help="colour diagnostics: auto (only on a terminal, default), always, never")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+
+    common = argparse.ArgumentParser(add_help=False)
+    common.add_argument("--color", choices=("auto", "always", "never"), default=argparse.SUPPRESS,
+                        help="colour diagnostics: auto (only on a terminal, default), always, never")
+
+    def command(name: str, func: Callable[[argparse.Namespace], int], help: str, description: str):
+        p = sub.add_parser(name, help=help, description=description, parents=[common])
+        p.set_defaults(func=func)
+        return p
+
+    for group in GROUPS:
+        group.add_commands(command)
+    return parser
+
+
+# ------------------------------------------------------------------- main
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code (the console script exits with it)."""
+    try:
+        return _main(list(sys.argv[1:] if argv is None else argv))
+    except KeyboardInterrupt:
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_ERRORS
+
+
+def _main(argv: list[str]) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exit:  # --help, --version, --list, usage errors
+        return exit.code if isinstance(exit.code, int) else (EXIT_OK if exit.code is None else EXIT_USAGE)
+    if not getattr(args, "func", None):
+        parser.print_help(sys.stderr)
+        return EXIT_USAGE
+    _tolerant_streams()
+    try:
+        code = args.func(args)
+        sys.stdout.flush()
+        return code
+    except (KeyboardInterrupt, BrokenPipeError):
+        raise
+    except UsageError as failure:
+        error(str(failure))
+        return EXIT_USAGE
+    except CommandFailed as failure:
+        error(str(failure))
+        return EXIT_ERRORS
+    except SpdlError as failure:  # an API call refused its input: show what it found
+        print_diagnostics(args, failure.diagnostics, {})
+        return EXIT_ERRORS
+    except RecursionError:
+        message("internal error: RecursionError: the input is nested too deeply (please report this)")
+        return EXIT_INTERNAL
+    except Exception as failure:
+        message(f"internal error: {type(failure).__name__}: {failure} (please report this)")
+        return EXIT_INTERNAL
+
+
+def _tolerant_streams() -> None:
+    """Never crash on a character the terminal's encoding cannot show."""
+    for stream in (sys.stdout, sys.stderr):
+        if stream is sys.__stdout__ or stream is sys.__stderr__:
+            with contextlib.suppress(AttributeError, ValueError, OSError):
+                stream.reconfigure(errors="backslashreplace")  # type: ignore[union-attr]
+
+
+def _silence_stdout() -> None:
+    """After a broken pipe (``spdl schema | head``), keep Python from complaining at exit."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+__all__ = [
+    "EXIT_ERRORS",
+    "EXIT_INTERNAL",
+    "EXIT_INTERRUPTED",
+    "EXIT_OK",
+    "EXIT_USAGE",
+    "STDIN",
+    "STDIN_NAME",
+    "CommandFailed",
+    "Output",
+    "Source",
+    "UsageError",
+    "build_parser",
+    "count_arg",
+    "main",
+    "positive_arg",
+    "read_source",
+]

@@ -1,0 +1,396 @@
+"""What every command shares: reading sources, exit codes, errors, loading a model (with
+``--state``), reporting diagnostics, tables, output paths, and one set of argument validators."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+from spdl.diagnostics import Diagnostic, SpdlError
+
+STDIN = "-"
+STDIN_NAME = "<stdin>"
+
+EXIT_OK = 0
+EXIT_ERRORS = 1
+EXIT_USAGE = 2
+EXIT_INTERNAL = 3
+EXIT_INTERRUPTED = 130
+
+
+class UsageError(Exception):
+    """Reported as ``error: <message>`` with exit code 2."""
+
+
+class CommandFailed(Exception):
+    """Reported as ``error: <message>`` with exit code 1."""
+
+
+# ------------------------------------------------------------------ input
+@dataclass
+class Source:
+    """One input: its name in diagnostics and its text (``None`` when it could not be read)."""
+
+    arg: str
+    name: str
+    text: str | None
+    diagnostics: list[Diagnostic] = field(default_factory=list)
+
+
+def read_source(arg: str) -> Source:
+    """Read a path, or stdin for ``-``; a failure becomes an E501 diagnostic."""
+    if arg == STDIN:
+        if sys.stdin is None:
+            return Source(arg, STDIN_NAME, None, [Diagnostic("E501", f"cannot read {STDIN_NAME}: there is no standard input")])
+        try:
+            data = sys.stdin.buffer.read() if hasattr(sys.stdin, "buffer") else sys.stdin.read()
+        except OSError as error:
+            return Source(arg, STDIN_NAME, None, [Diagnostic("E501", f"cannot read {STDIN_NAME}: {reason(error)}")])
+        return _decode(arg, STDIN_NAME, data)
+    try:
+        with open(arg, "rb") as handle:
+            data = handle.read()
+    except FileNotFoundError:
+        return Source(arg, arg, None, [Diagnostic("E501", f"file not found: {arg}")])
+    except OSError as error:
+        return Source(arg, arg, None, [Diagnostic("E501", f"cannot read {arg}: {reason(error)}")])
+    return _decode(arg, arg, data)
+
+
+def _decode(arg: str, name: str, data: bytes | str) -> Source:
+    if isinstance(data, str):
+        return Source(arg, name, data.removeprefix("\ufeff"))
+    try:
+        return Source(arg, name, data.decode("utf-8-sig"))
+    except UnicodeDecodeError as error:
+        line = data[: error.start].count(b"\n") + 1
+        return Source(arg, name, None, [Diagnostic("E501", f"cannot read {name}: it is not UTF-8 text "
+                                                           f"(invalid byte on line {line})")])
+
+
+def reason(error: OSError) -> str:
+    """An OS error for people."""
+    if isinstance(error, IsADirectoryError):
+        return "it is a directory"
+    if isinstance(error, PermissionError):
+        return "permission denied"
+    return error.strerror or str(error)
+
+
+def stdin_once(files: list[str]) -> list[str]:
+    if files.count(STDIN) > 1:
+        raise UsageError("`-` (standard input) can be given only once")
+    return files
+
+
+def sources_of(compilation, source: Source) -> dict[str, str]:
+    """Every file's text by the name diagnostics use (the root and its includes)."""
+    sources = {source.name: source.text or ""}
+    if not source.name.startswith("<"):
+        sources[os.path.normpath(source.name)] = source.text or ""
+    for path, file in compilation.expanded.files.items():
+        if getattr(file, "source", None):
+            sources.setdefault(path, file.source)
+    return sources
+
+
+def compile_text(source: Source):
+    """The front end on one source: ``(compilation, sources)``."""
+    from spdl import api
+
+    compilation = api.compile_source(source.text or "", source.name)
+    return compilation, sources_of(compilation, source)
+
+
+# ----------------------------------------------------------------- models
+def load_model(args, arg: str):
+    """Read and check a model: ``(model, sources)``, or ``None`` after printing its errors
+    (as JSON on stdout for a command run with ``--format json``, else as text on stderr)."""
+    source = read_source(arg)
+    if source.text is None:
+        report(args, source.diagnostics, {})
+        return None
+    compilation, sources = compile_text(source)
+    report(args, compilation.diagnostics, sources)
+    if not compilation.ok:
+        return None
+    return compilation.model, sources
+
+
+def compiled_model(args):
+    """Read and check ``args.file``: the model, or ``None`` after printing its errors."""
+    loaded = load_model(args, args.file)
+    return None if loaded is None else loaded[0]
+
+
+def read_json(args, arg: str, sources: dict[str, str], code: str, what: str, parse):
+    """The JSON file ``arg`` parsed by ``parse(text, name)`` (an API function raising SpdlError):
+    ``(value, sources with its text)``; raises :class:`Reported` after printing why not."""
+    source = read_source(arg)
+    if source.text is None:
+        text = source.diagnostics[0].message if source.diagnostics else "unknown error"
+        text = text.replace(f"file not found: {source.name}", "file not found").removeprefix(f"cannot read {source.name}: ")
+        report(args, [Diagnostic(code, f"cannot read {what} {source.name}: {text}")], sources)
+        raise Reported
+    found = {**sources, source.name: source.text}
+    try:
+        return parse(source.text, source.name), found
+    except SpdlError as failure:
+        report(args, failure.diagnostics, found)
+        raise Reported from None
+
+
+class Reported(Exception):
+    """The problem was printed already: the command exits 1."""
+
+
+def with_state(args, model, sources: dict[str, str]):
+    """The model after ``--state SNAPSHOT.json`` (if given): ``(model, snapshot)``, or ``None`` after printing why not."""
+    if not getattr(args, "state", None):
+        return model, None
+    from spdl import api
+
+    try:
+        snapshot, found = read_json(args, args.state, sources, "E701", "snapshot", api.parse_snapshot)
+    except Reported:
+        return None
+    try:
+        return api.apply_state(model, snapshot)
+    except SpdlError as failure:
+        for d in failure.diagnostics:
+            if d.span is None:
+                d.notes.append(f"in the snapshot {args.state}")
+        report(args, failure.diagnostics, found)
+        return None
+
+
+def load_with_state(args):
+    """``args.file`` loaded and ``--state`` applied: ``(model, sources, snapshot)``, or ``None`` after reporting."""
+    loaded = load_model(args, args.file)
+    if loaded is None:
+        return None
+    model, sources = loaded
+    replanned = with_state(args, model, sources)
+    if replanned is None:
+        return None
+    return replanned[0], sources, replanned[1]
+
+
+# ----------------------------------------------------------------- output
+class Output:
+    """Where a command's result goes: a file (``-o``) or stdout."""
+
+    def __init__(self, path: str | None):
+        self.path = None if path in (None, STDIN) else path
+
+    def write_text(self, text: str) -> None:
+        if not text.endswith("\n"):
+            text += "\n"
+        if self.path is None:
+            sys.stdout.write(text)
+            sys.stdout.flush()
+            return
+        try:
+            with open(self.path, "w", encoding="utf-8", newline="") as handle:
+                handle.write(text)
+        except OSError as error:
+            raise CommandFailed(f"cannot write {self.path}: {reason(error)}") from None
+
+
+def check_output_path(path: str | None, suffixes: Sequence[str] = (), *, option: str = "-o",
+                      what: str = "a") -> None:
+    """Refuse, before any work, an output path that cannot be written: a wrong suffix (usage, exit 2),
+    a missing or read-only directory, a directory given as the file (exit 1). Devices (``/dev/null``) pass."""
+    if path in (None, STDIN):
+        return
+    target = Path(path)  # type: ignore[arg-type]
+    if target.exists() and not target.is_file() and not target.is_dir():
+        return  # a device or a pipe
+    if target.is_dir():
+        raise CommandFailed(f"cannot write {path}: it is a directory")
+    if suffixes and target.suffix.lower() not in suffixes:
+        listed = " or ".join(suffixes)
+        raise UsageError(f"{option} writes {what} {listed} file, not `{target.suffix or path}`")
+    parent = target.parent
+    if not parent.is_dir():
+        raise CommandFailed(f"cannot write {path}: the directory {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK) or (target.exists() and not os.access(target, os.W_OK)):
+        raise CommandFailed(f"cannot write {path}: permission denied")
+
+
+# -------------------------------------------------------------- reporting
+def stderr() -> TextIO:
+    return sys.stderr
+
+
+def color(args) -> bool | None:
+    return {"always": True, "never": False}.get(getattr(args, "color", "auto"))
+
+
+def print_diagnostics(args, diagnostics: list[Diagnostic], sources: dict[str, str], *,
+                      show_summary: bool = True) -> None:
+    """Diagnostics for people, on stderr (nothing when there are none)."""
+    if not diagnostics:
+        return
+    from spdl.lang.render import print_text
+
+    print_text(diagnostics, sources, stderr(), color=color(args), show_summary=show_summary)
+
+
+def report(args, diagnostics: list[Diagnostic], sources: dict[str, str]) -> None:
+    """Diagnostics of a command: with ``--format json`` and errors among them, a JSON list on
+    stdout (as ``check --format json``); otherwise text on stderr (warnings never spoil stdout)."""
+    if getattr(args, "format", "text") == "json" and has_errors(diagnostics):
+        from spdl.lang.render import render_json
+
+        sys.stdout.write(render_json(diagnostics))
+        sys.stdout.flush()
+    else:
+        print_diagnostics(args, diagnostics, sources)
+
+
+def message(text: str) -> None:
+    print(text, file=stderr())
+
+
+def error(text: str) -> None:
+    message(f"error: {text}")
+
+
+def has_errors(diagnostics: list[Diagnostic]) -> bool:
+    return any(d.is_error for d in diagnostics)
+
+
+def print_json(data) -> None:
+    sys.stdout.write(json.dumps(data, indent=2, ensure_ascii=False) + "\n")
+    sys.stdout.flush()
+
+
+def num(value: float | None, digits: int = 6) -> str:
+    """A number for people: ``43``, ``12.5``, ``0.306``; ``-`` for none."""
+    if value is None:
+        return "-"
+    rounded = round(float(value), digits)
+    if rounded == int(rounded) and abs(rounded) < 1e15:
+        return str(int(rounded))
+    return f"{rounded:.{digits}f}".rstrip("0").rstrip(".")
+
+
+def rounding_text(rounding: float, tick: float | None, unit: str) -> str:
+    step = f"{num(tick)} {unit}".rstrip() if tick is not None else "one tick"
+    if rounding <= 1e-9:
+        return f"none: every duration is a whole number of {step} ticks"
+    return f"durations rounded to ticks of {step}, by at most {num(rounding, 3)} {unit}".rstrip()
+
+
+def console(args, stream: TextIO | None = None):
+    from rich.console import Console
+
+    from spdl.lang.render import console_for
+
+    stream = stream or sys.stdout
+    found = console_for(stream, color(args))
+    if not found.is_terminal:  # a file or a pipe: no colour, and no wrapping at 80 columns
+        found = Console(file=stream, highlight=False, soft_wrap=False, markup=False, emoji=False,
+                        no_color=True, color_system=None, width=max(found.width, 200))
+    return found
+
+
+def print_table(args, title: str | None, columns: Sequence[str], rows: Sequence[Sequence[str]],
+                *, header: bool = True, justify: Sequence[str] = ()) -> None:
+    """A small rich table on stdout (plain text without trailing blanks when it is not a terminal)."""
+    from rich import box
+    from rich.table import Table
+
+    table = Table(title=title, title_justify="left", box=box.SIMPLE_HEAD if header else None, show_header=header,
+                  show_edge=False, pad_edge=False, title_style="bold")
+    for i, column in enumerate(columns):
+        table.add_column(column, justify=justify[i] if i < len(justify) else "left",  # type: ignore[arg-type]
+                         style="bold" if not header and i == 0 else None)
+    for row in rows:
+        table.add_row(*row)
+    out = console(args)
+    if out.is_terminal:
+        out.print(table)
+    else:
+        with out.capture() as capture:
+            out.print(table)
+        sys.stdout.write("".join(line.rstrip() + "\n" for line in capture.get().splitlines()))
+    sys.stdout.flush()
+
+
+# -------------------------------------------------------- argument types
+def duration_arg(text: str) -> str:
+    """``mean`` or ``p1`` .. ``p99``."""
+    from spdl.backends.base import check_duration
+
+    try:
+        return check_duration(text)
+    except ValueError as failure:
+        raise argparse.ArgumentTypeError(str(failure)) from None
+
+
+def objective_arg(text: str) -> list[str]:
+    """Comma-separated criteria."""
+    from spdl.backends.base import check_objective
+
+    try:
+        return check_objective(text)
+    except ValueError as failure:
+        raise argparse.ArgumentTypeError(str(failure)) from None
+
+
+def _positive(text: str, not_a_number: str, not_positive: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{not_a_number}, not `{text}`") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"{not_positive}, not `{text}`")
+    return value
+
+
+def positive_arg(text: str) -> float:
+    """A positive finite number."""
+    return _positive(text, "expected a number", "expected a positive number")
+
+
+def seconds_arg(text: str) -> float:
+    """A time limit: positive seconds."""
+    return _positive(text, "the time limit is a number of seconds", "the time limit must be positive")
+
+
+def count_arg(text: str) -> int:
+    """A whole number of at least 1 (``2_000_000`` and ``2,000,000`` are fine)."""
+    try:
+        value = int(text.replace("_", "").replace(",", ""))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not `{text}`") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected at least 1, not `{text}`")
+    return value
+
+
+def seed_arg(text: str) -> int:
+    """A random seed: any whole number."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"the seed is a whole number, not `{text}`") from None
+
+
+def small_probability_arg(text: str) -> float:
+    """A probability in [0, 0.01)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not `{text}`") from None
+    if not 0 <= value < 0.01:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 0.01), not `{text}`")
+    return value

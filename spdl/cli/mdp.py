@@ -1,0 +1,124 @@
+"""``spdl mdp FILE``: build the exact MDP, solve it, print its size, value and first decisions
+(:func:`spdl.mdp` does the work; numpy and scipy load only when the command runs)."""
+
+from __future__ import annotations
+
+from spdl.cli.common import (
+    EXIT_ERRORS,
+    EXIT_OK,
+    CommandFailed,
+    UsageError,
+    check_output_path,
+    count_arg,
+    error,
+    load_with_state,
+    num,
+    positive_arg,
+    print_json,
+    print_table,
+    reason,
+    small_probability_arg,
+)
+
+#: the default of --max-states (spdl.mdp.build.MAX_STATES, repeated to keep --help light)
+MAX_STATES = 2_000_000
+EXPORT_SUFFIXES = (".drn", ".tra", ".npz")
+
+DESCRIPTION = ("Build the exact Markov decision process of a model (discrete time in ticks; durations, minor and "
+               "major failures from the distributions), solve it exactly (backward induction, or value iteration "
+               "when major failures make it cyclic with --restarts loop), and print its size, the minimum expected "
+               "makespan and the optimal first decisions. docs/backends/mdp.md describes the construction. "
+               "Exit 0 when solved, 1 when the model has errors, cannot be modelled, or is too large.")
+
+
+def cmd_mdp(args) -> int:
+    from spdl import api
+
+    check_output_path(args.output, EXPORT_SUFFIXES, what="a")
+    loaded = load_with_state(args)
+    if loaded is None:
+        return EXIT_ERRORS
+    model, _sources, _snapshot = loaded
+
+    from spdl.mdp.build import MdpError
+
+    try:
+        result = api.mdp(model, max_states=args.max_states, tick=args.tick, commit=args.commit,
+                         restarts=args.restarts, advance=args.advance, tail=args.tail, tolerance=args.tolerance,
+                         force=args.force, export=args.output, progress=None)
+    except api.ArgumentError as failure:
+        raise UsageError(str(failure)) from None
+    except MdpError as failure:
+        error(str(failure))
+        return EXIT_ERRORS
+    except OSError as failure:
+        raise CommandFailed(f"cannot write {args.output}: {reason(failure)}") from None
+    if args.format == "json":
+        print_json(result.summary)
+        return EXIT_OK
+    _print(args, result.summary)
+    return EXIT_OK
+
+
+def _big(x: float) -> str:
+    return f"{x:,.0f}" if x < 1e12 else f"{x:.3g}"
+
+
+def _print(args, data: dict) -> None:
+    unit = data["time_unit"]
+    if data["method"] == "backward induction":
+        how = "backward induction (exact)"
+    else:
+        how = (f"value iteration: {data['iterations']} sweeps, residual {data['residual']:.2g} "
+               f"(tolerance {data['tolerance']:g} {unit})")
+    rows = [
+        ("states", f"{data['states']:,}"),
+        ("choices", f"{data['choices']:,}"),
+        ("transitions", f"{data['transitions']:,}"),
+        ("built in", f"{data['build_seconds']:.3f} s (bound before building: {_big(data['estimate'])} states)"),
+        ("solved in", f"{data['solve_seconds']:.3f} s by {how}"),
+        ("tick", f"{num(data['tick'])} {unit}"),
+        ("expected makespan", f"{num(data['value'])} {unit} (minimum)"),
+    ]
+    rows += [("note", n) for n in data["notes"]]
+    rows += [("written", w) for w in data.get("written", [])]
+    title = "MDP" + (f" of {data['model']}" if data.get("model") else "")
+    print_table(args, title, ("", ""), rows, header=False)
+    print()
+    decisions = [d for d in data["policy"] if d["action"] == "commit"]
+    after = next((d for d in data["policy"] if d["action"] != "commit"), None)
+    if decisions:
+        rows = [(d["job"], d["plan"], ", ".join(f"{op}={r}" for op, r in d["robots"].items())) for d in decisions]
+        print_table(args, "first decisions (now)", ("job", "plan", "robots"), rows)
+    if after is not None and after["action"] == "advance":
+        print(f"then let time pass: {num(after['time'])} {unit} to the next event")
+    elif after is not None and after["action"] == "done":
+        print("nothing left to do")
+
+
+def add_commands(command) -> None:
+    p = command("mdp", cmd_mdp, "the exact MDP: minimum expected makespan, optimal policy", DESCRIPTION)
+    p.add_argument("file", metavar="FILE", help="a .spd file, or - for standard input")
+    p.add_argument("--max-states", type=count_arg, default=MAX_STATES, metavar="N",
+                   help=f"refuse models with more states than this (default {MAX_STATES:,}, sized for 24 GiB)")
+    p.add_argument("--state", metavar="SNAPSHOT.json",
+                   help="build from a snapshot: jobs done or in progress, robots moved or down")
+    p.add_argument("--format", choices=("text", "json"), default="text",
+                   help='text (default) or json: {"states", "choices", "transitions", "value", "policy": [...]}')
+    p.add_argument("--tick", type=positive_arg, metavar="T", help="the tick in model time units (default: the model's)")
+    p.add_argument("--commit", choices=("early", "ready"), default="early",
+                   help="early (default): robots may be committed to a job before its predecessors are done, one "
+                        "operation at a time, as in CP-SAT; ready: whole assignments of ready jobs (smaller)")
+    p.add_argument("--restarts", choices=("fold", "loop"), default="fold",
+                   help="fold (default): major-failure restarts folded into durations (acyclic, exact); "
+                        "loop: restarts as cycles, solved by value iteration")
+    p.add_argument("--advance", choices=("event", "tick"), default="event",
+                   help="event (default): time jumps to the next tick where something can happen; tick: one tick")
+    p.add_argument("--tail", type=small_probability_arg, default=1e-9, metavar="P",
+                   help="probability mass cut from each duration's tails (default 1e-9)")
+    p.add_argument("--tolerance", type=positive_arg, default=1e-10, metavar="EPS",
+                   help="value iteration stops when no value changes by more than this (default 1e-10)")
+    p.add_argument("--force", action="store_true",
+                   help="build even when the size estimate exceeds --max-states (building still stops there)")
+    p.add_argument("-o", "--output", metavar="OUT",
+                   help="also export the MDP: OUT.drn (Storm), OUT.tra (PRISM explicit files) or OUT.npz")
