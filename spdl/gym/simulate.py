@@ -44,6 +44,8 @@ class Episode:
     reward: float
     schedule: Schedule | None = None
     deadlock: bool = False
+    #: which jobs and robots were stuck, and why (when ``deadlock``)
+    reason: str | None = None
 
 
 @dataclass
@@ -51,6 +53,8 @@ class Stats:
     policy: str
     makespans: list[float] = field(default_factory=list)
     failures: int = 0
+    #: why episodes got stuck (distinct deadlock reasons, see Simulator.deadlock_reason)
+    reasons: list[str] = field(default_factory=list)
     #: CP-SAT: how many of the solves were proven optimal
     optimal: int | None = None
     #: CP-SAT: how many projects were solved
@@ -67,6 +71,8 @@ class Stats:
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"policy": self.policy, "episodes": len(self.makespans) + self.failures,
                                "failures": self.failures, **self.summary()}
+        if self.reasons:
+            out["stuck"] = list(self.reasons)
         if self.optimal is not None:
             out["optimal"] = self.optimal
             out["solves"] = self.solves
@@ -95,14 +101,15 @@ def finish_episode(env, policy: Callable, keep_schedule: bool = False) -> Episod
             break
     unwrapped = env.unwrapped
     makespan = info.get("makespan") if terminated else None
-    return Episode(makespan, steps, total, unwrapped.schedule() if keep_schedule else None, bool(info.get("deadlock")))
+    return Episode(makespan, steps, total, unwrapped.schedule() if keep_schedule else None, bool(info.get("deadlock")),
+                   info.get("deadlock_reason"))
 
 
 def replay(model: ir.Model, schedule: Schedule, *, durations: str = "mean", query: str = "event",
            seed: int | None = 0) -> Schedule:
     """``schedule`` executed in the environment (left-justified under its semantics): the trajectory."""
     env = AssemblyEnv(model, jobs="model", durations=durations, query=query, distances=False, observation="flat",
-                      reward="makespan")
+                      reward="makespan", commit="early")
     episode = run_episode(env, ReplayPolicy(schedule), seed=seed, keep_schedule=True)
     assert episode.schedule is not None
     return episode.schedule
@@ -157,6 +164,8 @@ def simulate(model: ir.Model, policies: list[str], episodes: int, seed: int = 0,
 def _record(stats: Stats, episode: Episode) -> None:
     if episode.makespan is None:
         stats.failures += 1
+        if episode.reason and episode.reason not in stats.reasons:
+            stats.reasons.append(episode.reason)
     else:
         stats.makespans.append(float(episode.makespan))
 
