@@ -32,6 +32,7 @@ from spdl.api import Compilation, compile_source
 from spdl.diagnostics import Diagnostic, Span
 from spdl.lang import ast
 from spdl.lang.expand import Expanded
+from spdl.lang.parser import gc_paused
 from spdl.lsp.index import Index
 from spdl.lsp.positions import UTF16, LineTable
 
@@ -87,11 +88,12 @@ class Analysis:
         holds one lock per property for *every* instance, so building another analysis's
         index through it would make the message loop wait on this thread."""
         cls = type(self)
-        for name in ("index", "objects", "instances"):
-            if name not in self.__dict__:
-                self.__dict__[name] = getattr(cls, name).func(self)
-        for path in self.files:
-            self.lines(path)
+        with gc_paused():  # many small objects that all stay alive, as in parsing
+            for name in ("index", "objects", "instances"):
+                if name not in self.__dict__:
+                    self.__dict__[name] = getattr(cls, name).func(self)
+            for path in self.files:
+                self.lines(path)
         self.ready = True
 
     @property

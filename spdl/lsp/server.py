@@ -13,7 +13,7 @@ older version than the one the editor holds. Diagnostics are published for every
 file of the model compiled (an open include gets its own); a file whose
 diagnostics went away gets an empty list. After publishing, the worker builds
 the caches the features read; until that is done, requests answer from the
-previous analysis (or wait for it, when there is none).
+previous analysis (or, when there is none, wait for them).
 
 Read-only requests (hover, definition, references, highlights, completion)
 answer at once from the latest checked analysis, which may be a few keystrokes
@@ -32,6 +32,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import ctypes
+import gc
 import json
 import logging
 import os
@@ -129,12 +130,13 @@ class SpdlLanguageServer(LanguageServer):
         analysis = self.project.current(path)
         if analysis is None or analysis.ready:
             return path, analysis
+        older = self.project.ready.get(analysis.root)
+        if older is not None:
+            return path, older  # the newest one is still building its caches
         if self._preparing is not None and self._preparing[0] is analysis:
-            # its diagnostics are out, its caches almost: waiting beats an older answer
+            # its diagnostics are out and there is nothing older: wait for its caches
             await asyncio.wait([self._preparing[1]], timeout=SETTLE_TIMEOUT)
-        if analysis.ready:
-            return path, analysis
-        return path, self.project.ready.get(analysis.root)
+        return path, analysis if analysis.ready else None
 
     async def settled(self, uri: str) -> tuple[str, Analysis | None]:
         """The analysis of ``uri``'s current text: wait for the checks scheduled or running."""
@@ -218,6 +220,8 @@ class SpdlLanguageServer(LanguageServer):
         running = _Running(job)
 
         def work() -> None:
+            collecting = gc.isenabled()
+            gc.disable()  # until the model is built and frozen (below)
             try:
                 try:
                     with self._running_lock:
@@ -237,6 +241,12 @@ class SpdlLanguageServer(LanguageServer):
             except BaseException:  # noqa: BLE001 - logged; the loop goes on
                 logger.exception("checking %s failed", job.root)
             finally:
+                # An analysis is a million objects without reference cycles (freed by reference
+                # counting when replaced); a full pass of the cyclic collector over it stalls every
+                # thread, hover included, for a second. Frozen, the collector never walks it.
+                gc.freeze()
+                if collecting:
+                    gc.enable()
                 loop.call_soon_threadsafe(_resolve, compiled, None)
                 loop.call_soon_threadsafe(_resolve, prepared, False)
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 import os
 import sys
+import time
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
@@ -29,6 +30,8 @@ class Session:
     def __init__(self, client: LanguageClient):
         self.client = client
         self.published: dict[str, list[types.PublishDiagnosticsParams]] = {}
+        #: uri → when each publication arrived (time.perf_counter)
+        self.published_at: dict[str, list[float]] = {}
         self.arrived = asyncio.Event()
         self.capabilities: types.ServerCapabilities | None = None
         self.returncode: int | None = None
@@ -37,12 +40,13 @@ class Session:
 
     def on_publish(self, params: types.PublishDiagnosticsParams) -> None:
         self.published.setdefault(params.uri, []).append(params)
+        self.published_at.setdefault(params.uri, []).append(time.perf_counter())
         self.arrived.set()
 
     def count(self, uri: str) -> int:
         return len(self.published.get(uri, []))
 
-    async def next_diagnostics(self, uri: str, after: int) -> list[types.Diagnostic]:
+    async def next_diagnostics(self, uri: str, after: int, timeout: float = TIMEOUT) -> list[types.Diagnostic]:
         """The diagnostics of the first publication for ``uri`` after the ``after``-th one."""
 
         async def wait() -> None:
@@ -52,7 +56,7 @@ class Session:
                     break
                 await self.arrived.wait()
 
-        await asyncio.wait_for(wait(), TIMEOUT)
+        await asyncio.wait_for(wait(), timeout)
         return list(self.published[uri][after].diagnostics)
 
     def latest(self, uri: str) -> list[types.Diagnostic] | None:
@@ -62,13 +66,17 @@ class Session:
     # documents ---------------------------------------------------------------
     async def open(self, path: Path | str, text: str | None = None) -> list[types.Diagnostic]:
         uri = uri_of(path)
-        text = Path(path).read_text(encoding="utf-8") if text is None else text
         before = self.count(uri)
+        self.send_open(path, text)
+        return await self.next_diagnostics(uri, before)
+
+    def send_open(self, path: Path | str, text: str | None = None) -> None:
+        uri = uri_of(path)
+        text = Path(path).read_text(encoding="utf-8") if text is None else text
         self.versions[uri] = 1
         self.client.text_document_did_open(
             types.DidOpenTextDocumentParams(text_document=types.TextDocumentItem(uri=uri, language_id="spd", version=1, text=text))
         )
-        return await self.next_diagnostics(uri, before)
 
     async def change(self, path: Path | str, text: str) -> list[types.Diagnostic]:
         uri = uri_of(path)
