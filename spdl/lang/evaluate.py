@@ -8,6 +8,7 @@ evaluate to references, resolved later against declarations.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -26,6 +27,22 @@ class EvalError(Exception):
         self.notes = list(notes or [])
 
 
+class UnknownName(EvalError):
+    """A name used as a number that is no parameter: unreported when an include failed (it may declare it)."""
+
+    def __init__(self, code: str, message: str, span: Span | None, help: str | None = None, notes=None, name: str = ""):
+        super().__init__(code, message, span, help, notes)
+        self.name = name
+
+
+def _suggest(name: str, env: Env) -> str:
+    """The help of an unknown name: the closest parameter, loop variable or constant in scope."""
+    close = difflib.get_close_matches(name, env.names() + sorted(CONSTANTS), n=1, cutoff=0.6)
+    if close:
+        return f"did you mean `{close[0]}`?"
+    return f"declare it before this use: `param {name} = ...;`"
+
+
 class Reported(EvalError):
     """An expression used a parameter whose own value failed (and was reported): drop it quietly."""
 
@@ -34,6 +51,31 @@ class Reported(EvalError):
 
 
 # ---------------------------------------------------------------- values
+
+#: items (counted through nested lists, every character of a string) one value may hold
+MAX_VALUE_SIZE = 1_000_000
+#: items all list, string and unit operations of one model may build together
+MAX_BUILT = 4_000_000
+
+
+def value_size(v: object) -> int:
+    """How many items ``v`` holds, nested lists counted in full (a list of a list twice is twice its size)."""
+    if isinstance(v, Str):
+        return max(1, len(v.value))
+    size = getattr(v, "size", 1)
+    return size if isinstance(size, int) else 1
+
+
+def _sized(self) -> None:
+    """``size`` of a container, computed once when it is built: a deeply shared value is never walked."""
+    total = 1
+    if isinstance(self, TableV):
+        for key, value in self.entries:
+            total += value_size(key) + value_size(value)
+    else:
+        for item in self.args if isinstance(self, CallV) else self.items:
+            total += value_size(item)
+    object.__setattr__(self, "size", total)
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,18 +112,27 @@ class NameRef:
 class ListV:
     items: tuple
     span: Span | None = None
+    size: int = field(default=1, init=False, compare=False, repr=False)
+
+    __post_init__ = _sized
 
 
 @dataclass(frozen=True, slots=True)
 class TupleV:
     items: tuple
     span: Span | None = None
+    size: int = field(default=1, init=False, compare=False, repr=False)
+
+    __post_init__ = _sized
 
 
 @dataclass(frozen=True, slots=True)
 class TableV:
     entries: tuple  # of (key, value)
     span: Span | None = None
+    size: int = field(default=1, init=False, compare=False, repr=False)
+
+    __post_init__ = _sized
 
 
 @dataclass(frozen=True, slots=True)
@@ -92,6 +143,9 @@ class CallV:
     func: str
     args: tuple
     span: Span | None = None
+    size: int = field(default=1, init=False, compare=False, repr=False)
+
+    __post_init__ = _sized
 
 
 @dataclass(frozen=True, slots=True)
@@ -224,13 +278,32 @@ class Env:
 class Evaluator:
     def __init__(self, units: UnitSystem):
         self.units = units
+        #: list items and string characters built by `+` and units so far (bounded by MAX_BUILT)
+        self.built = 0
 
     def eval(self, e: ast.Expr, env: Env) -> Value:
         method = getattr(self, "_" + type(e).__name__)
-        value = method(e, env)
-        if isinstance(value, Q) and not math.isfinite(value.value):
-            raise EvalError("E203", "this number is too large", e.span, help="numbers must stay below about 1e308")
+        try:
+            value = method(e, env)
+        except UnknownName as error:
+            if error.help is None:
+                error.help = _suggest(error.name, env)
+            raise
+        if isinstance(value, Q):
+            if not math.isfinite(value.value):
+                raise EvalError("E203", "this number is too large", e.span, help="numbers must stay below about 1e308")
+        elif value_size(value) > MAX_VALUE_SIZE:
+            what = "characters" if isinstance(value, Str) else "items"
+            raise EvalError("E206", f"this value has {value_size(value):,} {what}; the limit is {MAX_VALUE_SIZE:,}", e.span,
+                            help="build smaller lists and strings (doubling one in a chain of parameters grows it fast)")
         return value
+
+    def _build(self, items: int, span: Span | None) -> None:
+        """Count items a `+` or a unit builds: repeated doubling is refused before it eats the memory."""
+        self.built += items
+        if self.built > MAX_BUILT:
+            raise EvalError("E206", f"the model builds more than {MAX_BUILT:,} list items and string characters", span,
+                            help="build smaller lists and strings")
 
     def _Number(self, e: ast.Number, env: Env) -> Value:
         return Q(float(e.text), None, e.span)
@@ -335,7 +408,10 @@ class Evaluator:
                 close = [UNIT_ALIASES[bad]] if bad in UNIT_ALIASES else difflib.get_close_matches(bad, self.units.known_names(), n=1)
                 help_text = f"did you mean `{close[0]}`?" if close else "units: " + ", ".join(self.units.known_names())
             raise EvalError("E202" if error.unknown else "E201", str(error), e.unit_span, help=help_text) from None
-        return _apply_unit(self.eval(e.expr, env), factor, dim, e.span)
+        value = self.eval(e.expr, env)
+        if not isinstance(value, Q):  # a unit on a list builds a new list
+            self._build(value_size(value), e.span)
+        return _apply_unit(value, factor, dim, e.span)
 
     def _UnaryOp(self, e: ast.UnaryOp, env: Env) -> Value:
         v = self.eval(e.operand, env)
@@ -356,8 +432,10 @@ class Evaluator:
             equal = _plain(a) == _plain(b)
             return BoolV(equal if op == "==" else not equal, e.span)
         if op == "+" and isinstance(a, ListV) and isinstance(b, ListV):
+            self._build(len(a.items) + len(b.items), e.span)
             return ListV(a.items + b.items, e.span)
         if op == "+" and isinstance(a, Str) and isinstance(b, Str):
+            self._build(len(a.value) + len(b.value), e.span)
             return Str(a.value + b.value, e.span)
         x, y = _number(a, op), _number(b, op)
         if op in ("<", "<=", ">", ">="):
@@ -397,7 +475,7 @@ class Evaluator:
 
 def _respan(value: Value, span: Span) -> Value:
     try:
-        return type(value)(*[getattr(value, f) for f in value.__dataclass_fields__ if f != "span"], span=span)
+        return dataclasses.replace(value, span=span)  # type: ignore[type-var]
     except TypeError:
         return value
 
@@ -414,6 +492,10 @@ def _combine(a: Dim | None, b: Dim | None, sign: int) -> Dim | None:
 
 
 def _number(v: Value, what: str) -> Q:
+    if isinstance(v, NameRef):
+        raise UnknownName("E101", f"unknown name `{v.name}`", v.span,
+                          notes=[f"`{what}` needs a number; `{v.base}` is no parameter, loop variable or constant here"],
+                          name=v.base)
     if not isinstance(v, Q):
         raise EvalError("E204", f"`{what}` needs a number, found {describe(v)}", v.span)
     if not math.isfinite(v.value):

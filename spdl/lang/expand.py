@@ -4,11 +4,20 @@ Resolves ``include`` (relative to the including file, with cycle detection),
 evaluates parameters, unrolls ``for`` loops and ``if`` statements and attaches
 ``///`` doc comments. What comes out has concrete names (``strut[3]``) and
 evaluated values, but names are not resolved yet: that is the lowering's job.
+
+Includes are confined: a file may include only ``.spd`` files that lie, after
+following symbolic links, inside the project root (the top file's folder, or
+the folders given as ``include_path``), and that are regular files. An editor
+opening an untrusted repository must not read, let alone quote, local files
+such as ``/etc/passwd`` through an ``include``. Work is bounded too: statements,
+loop iterations (estimated before a loop runs), include depth and the bytes of
+all sources together, so a hostile input is refused in seconds.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,15 +34,25 @@ from spdl.lang.evaluate import (
     Q,
     Reported,
     TupleV,
+    UnknownName,
     Value,
     describe,
     format_index,
 )
-from spdl.lang.parser import parse
+from spdl.lang.parser import MAX_DEPTH, parse
+from spdl.lang.sources import SourceError, is_regular_file, max_source_bytes, read_source_file, too_large_help
 from spdl.lang.units import BASE_DIMENSIONS, DEFAULT_UNITS, UnitSystem
 
-#: statements one model may expand to; beyond this a loop is almost surely a mistake
+#: statements (and loop iterations) one model may expand to; beyond this a loop is almost surely a mistake
 MAX_STATEMENTS = 2_000_000
+#: files one include chain may nest (a deeper chain is refused, never a RecursionError)
+MAX_INCLUDE_DEPTH = 32
+#: `for`/`if`/`include` nesting across files (each file on its own is held to the parser's limit)
+MAX_NESTING = MAX_DEPTH
+#: characters of a generated name (`strut[...]`): a megabyte string as an index is a mistake
+MAX_NAME_LENGTH = 1024
+#: suffix every included file must have
+SOURCE_SUFFIX = ".spd"
 
 
 @dataclass(slots=True)
@@ -128,6 +147,12 @@ class Expanded:
     #: every parsed file by path, the root first (the language server reads these)
     files: dict[str, ast.File] = field(default_factory=dict)
     diagnostics: list[Diagnostic] = field(default_factory=list)
+    #: the folders includes may read from (real paths)
+    include_roots: list[str] = field(default_factory=list)
+    #: includes that could not be read: unknown names after one are not reported (the file may declare them)
+    failed_includes: list[Diagnostic] = field(default_factory=list)
+    #: unknown names left unreported because an include failed
+    suppressed: int = 0
 
 
 class _Docs:
@@ -159,16 +184,25 @@ class _Docs:
 
 
 class Expander:
-    def __init__(self, read=None):
-        self.read = read or (lambda path: Path(path).read_text(encoding="utf-8"))
+    def __init__(self, read=None, include_path: Sequence[str | os.PathLike[str]] | None = None,
+                 max_bytes: int | None = None):
+        #: a custom reader (the language server's open buffers) or the guarded default
+        self.custom_read = read is not None
+        self.read = read or self._read_disk
+        self.include_path = [os.fspath(p) for p in include_path or ()]
+        self.budget = max_source_bytes(max_bytes)
         self.out = Expanded()
         self.docs: dict[str, _Docs] = {}
         self.count = 0
+        self.depth = 0
         self.param_spans: dict[Span, str] = {}
         self.included_once: set[tuple[str, str | None]] = set()
+        self._costs: dict[int, int] = {}
 
     # files ---------------------------------------------------------------
     def run(self, text: str, path: str) -> Expanded:
+        self.out.include_roots = self._roots(path)
+        self.budget -= len(text)
         root = self._load(text, path)
         self._collect_units(root, [path])
         self.evaluator = Evaluator(self.out.units)
@@ -186,6 +220,22 @@ class Expander:
                            help="put it directly above a declaration, or use `//` for a plain comment")
         return self.out
 
+    def _roots(self, path: str) -> list[str]:
+        """The folders includes may read from: the top file's (standard input: the working directory) and ``include_path``."""
+        top = os.path.dirname(path) if not path.startswith("<") else ""
+        roots = []
+        for folder in [top or os.curdir, *self.include_path]:
+            try:
+                real = os.path.realpath(folder)
+            except (OSError, ValueError):
+                continue
+            if real not in roots:
+                roots.append(real)
+        return roots
+
+    def _read_disk(self, path: str) -> str:
+        return read_source_file(path, max(0, self.budget))
+
     def _load(self, text: str, path: str) -> ast.File:
         file, diagnostics = parse(text, path)
         self.out.files[path] = file
@@ -194,6 +244,9 @@ class Expander:
         return file
 
     def _include(self, stmt: ast.Include, including: str, stack: list[str]) -> ast.File | None:
+        if "\0" in stmt.path:
+            return self._refuse("E504", f"cannot include {_quoted(stmt.path)}: the path contains a NUL character", stmt,
+                                help="remove the NUL character from the path")
         key = _include_key(stmt.path, including)
         if key in stack:
             chain = " -> ".join(Path(p).name for p in stack[stack.index(key):] + [key])
@@ -201,14 +254,61 @@ class Expander:
             return None
         if key in self.out.files:
             return self.out.files[key]
+        if len(stack) > MAX_INCLUDE_DEPTH:
+            return self._refuse("E205", f"includes nest more than {MAX_INCLUDE_DEPTH} files deep", stmt,
+                                help="include the shared files from one place instead of through a chain")
+        outside = self._outside(key, stmt.path)
+        if outside:
+            return self._refuse("E503", f"cannot include {_quoted(stmt.path)}: {outside}", stmt,
+                                notes=["includes may only read files inside the project: " + ", ".join(self.out.include_roots)],
+                                help="move the file into the project, or allow its folder as an include root "
+                                     "(`--include-path DIR`, or `include_path=[...]` in the API)")
+        real = _real(key)
+        if not key.endswith(SOURCE_SUFFIX) or not real.endswith(SOURCE_SUFFIX):
+            # never parsed, so its content can never be quoted in a diagnostic
+            return self._refuse("E504", f"cannot include {_quoted(stmt.path)}: only `{SOURCE_SUFFIX}` files can be included", stmt,
+                                help=f"rename the file to end in `{SOURCE_SUFFIX}`")
+        regular = is_regular_file(key)
+        if regular is False:
+            return self._refuse("E504", f"cannot include {_quoted(stmt.path)}: it is not a regular file", stmt,
+                                help="include a `.spd` file (devices, FIFOs and directories are refused)")
+        if regular is None and not self.custom_read:
+            return self._refuse("E501", f"cannot include {_quoted(stmt.path)}: not found", stmt, notes=[f"looked for {key}"],
+                                help="paths are relative to the including file")
         try:
             text = self.read(key)
-        except (OSError, UnicodeDecodeError) as error:
+        except SourceError as error:
+            return self._refuse(error.code, f"cannot include {_quoted(stmt.path)}: {error.reason}", stmt,
+                                notes=[f"looked for {key}"] if error.code == "E501" else None,
+                                help="paths are relative to the including file" if error.code == "E501" else error.help)
+        except (OSError, UnicodeDecodeError, ValueError) as error:
             reason = "not found" if isinstance(error, FileNotFoundError) else str(error.__class__.__name__)
-            self._diag("E501", f'cannot include "{stmt.path}": {reason}', stmt.path_span,
-                       notes=[f"looked for {key}"], help="paths are relative to the including file")
-            return None
+            return self._refuse("E501", f"cannot include {_quoted(stmt.path)}: {reason}", stmt,
+                                notes=[f"looked for {key}"], help="paths are relative to the including file")
+        if self.custom_read:
+            self.budget -= len(text)
+            if self.budget < 0:
+                return self._refuse("E005", f"cannot include {_quoted(stmt.path)}: the model's sources exceed "
+                                    f"{max_source_bytes():,} bytes together", stmt, help=too_large_help())
+        else:
+            self.budget -= len(text.encode("utf-8", "surrogatepass"))
         return self._load(text, key)
+
+    def _outside(self, key: str, written: str) -> str | None:
+        """Why ``key`` is outside every include root (None when it is inside one)."""
+        if _inside(_real(key), self.out.include_roots):
+            return None
+        if os.path.isabs(written):
+            return "absolute paths outside the project are not allowed"
+        if _inside(_real(os.path.dirname(key) or os.curdir), self.out.include_roots) and os.path.islink(key):
+            return "it is a symbolic link to a file outside the project"
+        return "the path leads outside the project"
+
+    def _refuse(self, code: str, message: str, stmt: ast.Include, notes=None, help=None) -> None:
+        diagnostic = Diagnostic(code, message, stmt.path_span, Severity.ERROR, list(notes or []), help)
+        self.out.diagnostics.append(diagnostic)
+        self.out.failed_includes.append(diagnostic)
+        return None
 
     def _collect_units(self, file: ast.File, stack: list[str]) -> None:
         """Unit settings apply to the whole model, so they are read before anything is evaluated."""
@@ -216,7 +316,9 @@ class Expander:
         seen: dict[str, Span] = {}
         visited: set[str] = set()
 
-        def visit(statements: list[ast.Stmt], path: str, stack: list[str]) -> None:
+        def visit(statements: list[ast.Stmt], path: str, stack: list[str], level: int) -> None:
+            if level > MAX_NESTING:
+                return  # reported while expanding
             for s in statements:
                 if isinstance(s, ast.ModelDecl):
                     for item in s.items:
@@ -234,28 +336,40 @@ class Expander:
                     included = self._include(s, path, stack)
                     if included is not None and included.path not in visited:
                         visited.add(included.path)
-                        visit(included.statements, included.path, stack + [included.path])
+                        visit(included.statements, included.path, stack + [included.path], level + 1)
                 elif isinstance(s, ast.For):
-                    visit(s.body, path, stack)
+                    visit(s.body, path, stack, level + 1)
                 elif isinstance(s, ast.If):
-                    visit(s.then + (s.otherwise or []), path, stack)
+                    visit(s.then + (s.otherwise or []), path, stack, level + 1)
 
-        visit(file.statements, file.path, stack)
+        visit(file.statements, file.path, stack, 0)
         self.out.units = UnitSystem(**chosen)
 
     # statements ------------------------------------------------------------
-    def _walk(self, statements: list[ast.Stmt], env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
-        for s in statements:
-            self.count += 1
-            if self.count > MAX_STATEMENTS:
-                self._diag("E205", f"the model expands to more than {MAX_STATEMENTS:,} statements", s.span,
-                           help="reduce the loop ranges")
-                raise _Stop
-            try:
-                self._stmt(s, env, file, stack, loop)
-            except EvalError as error:
-                self._eval_error(error, loop)
+    def _tick(self, span: Span) -> None:
+        """Count one unit of work (a statement or a loop iteration); stop past the limit."""
+        self.count += 1
+        if self.count > MAX_STATEMENTS:
+            self._diag("E205", f"the model expands to more than {MAX_STATEMENTS:,} statements and loop iterations", span,
+                       help="reduce the loop ranges")
+            raise _Stop
 
+    def _walk(self, statements: list[ast.Stmt], env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        if self.depth > MAX_NESTING:
+            where = statements[0].span if statements else None
+            self._diag("E205", f"loops, conditions and includes nest more than {MAX_NESTING} levels deep", where,
+                       help="flatten the nesting")
+            raise _Stop
+        self.depth += 1
+        try:
+            for s in statements:
+                self._tick(s.span)
+                try:
+                    self._stmt(s, env, file, stack, loop)
+                except EvalError as error:
+                    self._eval_error(error, loop)
+        finally:
+            self.depth -= 1
     def _stmt(self, s: ast.Stmt, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
         docs = self.docs[file.path]
         out = self.out
@@ -354,6 +468,7 @@ class Expander:
         return self.out.files.get(key)
 
     def _for(self, s: ast.For, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        values: Sequence[Value] | range
         if isinstance(s.iterable, ast.Range):
             start = _whole(self.evaluator.eval(s.iterable.start, env), "a range bound")
             end = _whole(self.evaluator.eval(s.iterable.end, env), "a range bound")
@@ -361,25 +476,58 @@ class Expander:
             if stop - start > MAX_STATEMENTS:
                 raise EvalError("E205", f"this range has {stop - start:,} values; the limit is {MAX_STATEMENTS:,}",
                                 s.iterable.span, help="reduce the range")
-            values: list[Value] = [Q(float(i), None, s.var_span) for i in range(start, stop)]
+            values = range(start, stop)
         else:
             iterable = self.evaluator.eval(s.iterable, env)
             if not isinstance(iterable, ListV | TupleV):
                 raise EvalError("E204", f"`for` needs a range `a..b` or a list, found {describe(iterable)}",
                                 s.iterable.span)
-            values = list(iterable.items)
-        for value in values:
-            env.scopes.append({s.var: value})
+            values = iterable.items
+        # refuse before building: every iteration costs at least its body's statements
+        estimate = len(values) * (1 + self._cost(s.body))
+        if self.count + estimate > MAX_STATEMENTS:
+            self._diag("E205", f"this loop expands to at least {estimate:,} statements and iterations; "
+                       f"the limit is {MAX_STATEMENTS:,}", s.iterable.span, help="reduce the loop ranges",
+                       notes=[f"the model had expanded {self.count:,} before it"] if self.count > 1000 else None)
+            raise _Stop
+        for raw in _values(values, s.var_span):
+            self._tick(s.span)
+            env.scopes.append({s.var: raw})
             env.spans.append({s.var: s.var_span})
             try:
-                self._walk(s.body, env, file, stack, {**loop, s.var: value})
+                self._walk(s.body, env, file, stack, {**loop, s.var: raw})
             finally:
                 env.scopes.pop()
                 env.spans.pop()
 
+    def _cost(self, statements: list[ast.Stmt]) -> int:
+        """A lower bound of the work ``statements`` expand to: nested loops whose bounds are
+        literals multiply, other loops count as empty (memoised: loop bodies are asked often)."""
+        key = id(statements)
+        cost = self._costs.get(key)
+        if cost is not None:
+            return cost
+        cost = 0
+        for s in statements:
+            cost += 1
+            if isinstance(s, ast.For):
+                cost += _literal_length(s.iterable) * (1 + self._cost(s.body))
+            elif isinstance(s, ast.If):
+                cost += min(self._cost(s.then), self._cost(s.otherwise or []))
+            if cost > MAX_STATEMENTS:
+                break
+        self._costs[key] = cost
+        return cost
+
     # pieces ------------------------------------------------------------------
     def _name(self, ref: ast.Ref, env: Env) -> str:
-        return ref.name + "".join(f"[{format_index(self.evaluator.eval(i, env))}]" for i in ref.indices)
+        if not ref.indices:
+            return ref.name
+        name = ref.name + "".join(f"[{format_index(self.evaluator.eval(i, env))}]" for i in ref.indices)
+        if len(name) > MAX_NAME_LENGTH:
+            raise EvalError("E206", f"this name is {len(name):,} characters long; the limit is {MAX_NAME_LENGTH:,}",
+                            ref.span, help="index with shorter values")
+        return name
 
     def _ref(self, ref: ast.Ref, env: Env) -> NameRef:
         return NameRef(self._name(ref, env), ref.name, ref.span)
@@ -422,6 +570,9 @@ class Expander:
     def _eval_error(self, error: EvalError, loop: dict) -> None:
         if isinstance(error, Reported):
             return
+        if isinstance(error, UnknownName) and self.out.failed_includes:
+            self.out.suppressed += 1  # the file that failed to include may declare it
+            return
         notes = list(error.notes)
         if loop:
             notes.append("in the loop iteration " + _iteration(loop))
@@ -454,6 +605,57 @@ def _whole(v: Value, what: str) -> int:
     return int(v.value)
 
 
+def _values(values: Sequence[Value] | range, span: Span) -> Iterator[Value]:
+    """A range's numbers made one at a time (a large range is never a list of millions)."""
+    if isinstance(values, range):
+        return (Q(float(i), None, span) for i in values)
+    return iter(values)
+
+
+def _literal_length(iterable: ast.Expr | ast.Range) -> int:
+    """How many values a loop over literal bounds or a literal list has; 0 when it depends on names."""
+    if isinstance(iterable, ast.ListExpr):
+        return len(iterable.items)
+    if not isinstance(iterable, ast.Range):
+        return 0
+    bounds = []
+    for e in (iterable.start, iterable.end):
+        negative = isinstance(e, ast.UnaryOp) and e.op == "-"
+        number = e.operand if negative else e  # type: ignore[union-attr]
+        if not isinstance(number, ast.Number):
+            return 0
+        try:
+            value = float(number.text)
+        except ValueError:
+            return 0
+        if not abs(value) < 1e15 or value != int(value):
+            return 0  # reported when the loop runs
+        bounds.append(int(-value if negative else value))
+    return max(0, bounds[1] - bounds[0] + (1 if iterable.inclusive else 0))
+
+
+def _real(path: str) -> str:
+    try:
+        return os.path.realpath(path)
+    except (OSError, ValueError):
+        return path
+
+
+def _inside(real: str, roots: list[str]) -> bool:
+    for root in roots:
+        try:
+            if os.path.commonpath([real, root]) == root:
+                return True
+        except ValueError:  # another drive, or relative against absolute
+            continue
+    return False
+
+
+def _quoted(path: str) -> str:
+    """An include path as written, quoted, with control characters escaped."""
+    return '"' + "".join(c if c.isprintable() else f"\\x{ord(c):02x}" for c in path) + '"'
+
+
 def _include_key(target: str, including: str) -> str:
     """Includes resolve relative to the including file (stdin: the working directory)."""
     if os.path.isabs(target):
@@ -462,10 +664,13 @@ def _include_key(target: str, including: str) -> str:
     return os.path.normpath(os.path.join(base, target))
 
 
-def expand(text: str, path: str = "<input>", read=None) -> Expanded:
+def expand(text: str, path: str = "<input>", read=None,
+           include_path: Sequence[str | os.PathLike[str]] | None = None, max_bytes: int | None = None) -> Expanded:
+    """Expand the source ``text`` of ``path``; includes may read below the top file's folder and
+    ``include_path``, and all sources together at most ``max_bytes`` (default: :mod:`spdl.lang.sources`)."""
     if not path.startswith("<"):
         path = os.path.normpath(path)
-    expander = Expander(read)
+    expander = Expander(read, include_path, max_bytes)
     try:
         return expander.run(text, path)
     except _Stop:

@@ -20,6 +20,9 @@ from spdl.lang.evaluate import BoolV, CallV, Failed, ListV, NameRef, Q, Str, Tab
 from spdl.lang.expand import Expanded, FlatAbility, FlatDecl, FlatPlan, FlatProperty
 from spdl.lang.units import DISTANCE, ENERGY, ENERGY_PER_DISTANCE, MASS, SPEED, TIME, Dim, dimension_name
 
+#: unknown names that get a "did you mean" (each costs a pass over every declared name)
+MAX_SUGGESTIONS = 100
+
 KINDS = ("operation", "point", "component", "joint", "robot", "job", "template", "scenario")
 
 
@@ -40,6 +43,7 @@ class Lowerer:
         self.diagnostics: list[Diagnostic] = []
         self.symbols: dict[str, dict[str, _Symbol]] = {k: {} for k in KINDS}
         self.used: set[tuple[str, str]] = set()
+        self._lookups = 0
         #: names offered by a "did you mean": the typo was meant to use them
         self.suggested: set[tuple[str, str]] = set()
         #: (kind, name, key) of properties whose value had an error while expanding
@@ -98,6 +102,11 @@ class Lowerer:
         self._distances()
         self._state()
         m._complete = not any(d.is_error for d in self.x.diagnostics + self.diagnostics)
+        if self.x.suppressed and self.x.failed_includes:
+            first = self.x.failed_includes[0]
+            n = self.x.suppressed
+            first.notes.append(f"{n:,} use{'s' * (n != 1)} of undeclared names {'were' if n != 1 else 'was'} not reported: "
+                               "the file that could not be included may declare them")
         self._unused()
         m._source_map = self.smap
         return m
@@ -132,11 +141,22 @@ class Lowerer:
         if other:
             raise self.bad("E104", f"`{name}` is {_a(other[0])}, but {_a(kind)} is expected here", value.span,
                            notes=[f"`{name}` is declared at {self.symbols[other[0]][name].span}"])
-        close = difflib.get_close_matches(name, list(self.symbols[kind]), n=1, cutoff=0.6)
+        if self.x.failed_includes:  # the file that failed to include may declare it: say so once, there
+            self.x.suppressed += 1
+            raise _Bad
+        close = self._close(name, list(self.symbols[kind]))
         if close:
             self.suggested.add((kind, close[0]))
         help_text = f"did you mean `{close[0]}`?" if close else (f"declare it: `{kind} {name} ...`" if kind != "operation" else f"declare it: `operation {name};`")
         raise self.bad("E101", f"unknown {kind} `{name}`", value.span, help=help_text)
+
+    def _close(self, name: str, pool: list[str]) -> list[str]:
+        """A "did you mean" for the first unknown names only: each one compares with every name,
+        so thousands of typos must not cost thousands of passes over thousands of names."""
+        self._lookups += 1
+        if self._lookups > MAX_SUGGESTIONS:
+            return []
+        return difflib.get_close_matches(name, pool, n=1, cutoff=0.6)
 
     def _props(self, d: FlatDecl) -> dict[str, FlatProperty]:
         props: dict[str, FlatProperty] = {}
@@ -259,9 +279,11 @@ class Lowerer:
             if isinstance(item, CallV) and item.func == "type":
                 wanted = self.label(item.args[0])
                 matches = [r.name for r in self.model.robots if r.type == wanted]
-                if not matches:
+                if not matches and self.x.failed_includes:
+                    self.x.suppressed += 1
+                elif not matches:
                     types = sorted({r.type for r in self.model.robots if r.type})
-                    close = difflib.get_close_matches(wanted, types, n=1)
+                    close = self._close(wanted, types)
                     self.error("E101", f"no robot has type `{wanted}`", item.span,
                                help=f"did you mean `{close[0]}`?" if close else ("robot types: " + ", ".join(types) if types else None))
                 chosen += [m for m in matches if m not in chosen]
@@ -596,8 +618,11 @@ class Lowerer:
             name = item.target.name
             kinds = [k for k in ("component", "joint", "robot", "job") if name in self.symbols[k]]
             if not kinds:
+                if self.x.failed_includes:
+                    self.x.suppressed += 1
+                    continue
                 pool = [n for k in ("component", "joint", "robot", "job") for n in self.symbols[k]]
-                close = difflib.get_close_matches(name, pool, n=1)
+                close = self._close(name, pool)
                 self.error("E101", f"unknown name `{name}` in the state", item.target.span,
                            help=f"did you mean `{close[0]}`?" if close else "the state describes components, joints, robots and jobs")
                 continue
