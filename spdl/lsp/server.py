@@ -255,18 +255,22 @@ class SpdlLanguageServer(LanguageServer):
         try:
             analysis = await compiled
             if analysis is None:
+                await prepared
                 return
             roots = self.project.install(job, analysis)
             if job.root not in roots:  # superseded, or no root any more: no use preparing it
                 self._cancel(running)
                 self.publish(set())
+                await prepared
                 return
             self.publish(roots)
             self._preparing = (analysis, prepared)
             if await prepared and self.project.analyses.get(job.root) is analysis:
                 self.project.ready[job.root] = analysis
+        except asyncio.CancelledError:  # the server is going away: so is the check
+            self._cancel(running)
+            raise
         finally:
-            await prepared
             self._preparing = None
             self._running = None
 

@@ -114,3 +114,23 @@ def test_typing_is_debounced_and_only_the_last_version_is_published(tmp_path):
         assert [p.version for p in s.published[uri]] == [1, 11]
 
     run_lsp(scenario)
+
+
+@pytest.mark.parametrize("polite", [True, False], ids=["shutdown-exit", "stdin-closed"])
+def test_the_server_exits_at_once_during_a_long_check(polite):
+    from raw_lsp import RawServer, frame
+
+    server = RawServer()
+    try:
+        server.initialize()
+        doc = {"uri": "file:///big.spd", "languageId": "spd", "version": 1, "text": big_model(2858)}
+        server.send(frame({"jsonrpc": "2.0", "method": "textDocument/didOpen", "params": {"textDocument": doc}}))
+        time.sleep(1.0)  # the check runs (seconds for this model)
+        start = time.perf_counter()
+        code = server.shutdown() if polite else server.close()
+        took = time.perf_counter() - start
+    finally:
+        if server.process.returncode is None:
+            server.process.kill()
+    assert code == (0 if polite else 1)
+    assert took < 3.0, f"the exit waited {took:.1f} s for the check"
