@@ -30,6 +30,20 @@ T = TypeVar("T", bound=BaseModel)
 MAX_BYTES = 64 * 1024 * 1024
 #: how many wrong fields one diagnostic lists before "... and N more"
 MAX_PROBLEMS = 50
+#: brackets nested deeper than this are refused before parsing (no valid document comes close;
+#: the recursion limit would otherwise decide, and it depends on the caller's stack)
+MAX_DEPTH = 64
+_STRING = re.compile(r'"(?:[^"\\]|\\.)*"')
+
+
+def nesting_depth(text: str) -> int:
+    """The deepest bracket nesting of JSON ``text`` (strings skipped), in linear time."""
+    import numpy as np
+
+    stripped = _STRING.sub("", text).encode("utf-8", "replace")
+    codes = np.frombuffer(stripped, dtype=np.uint8)
+    steps = np.isin(codes, (ord("["), ord("{"))).astype(np.int32) - np.isin(codes, (ord("]"), ord("}")))
+    return int(np.cumsum(steps).max(initial=0))
 #: integer literals longer than this are read as floats (Python refuses to parse huge ints)
 _MAX_INT_DIGITS = 300
 #: the JSON Schema dialect the documents' ``model_json_schema()`` produce
@@ -95,6 +109,8 @@ def parse_document(text: str, cls: type[T], code: str, what: str, name: str = "<
         return result
 
     text = text.removeprefix("\ufeff")
+    if nesting_depth(text) > MAX_DEPTH:
+        return None, [Diagnostic(code, f"{what} {name} is nested too deeply (more than {MAX_DEPTH} levels)")]
     try:
         data = json.loads(text, parse_float=number, parse_int=integer, parse_constant=number,
                           object_pairs_hook=pairs)

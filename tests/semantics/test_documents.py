@@ -229,9 +229,13 @@ def test_reader_json_errors():
     assert (d.span.line, d.span.column) == (2, 11)
     value, diagnostics = read("[" * 100_000 + "]" * 100_000)
     assert value is None and "nested too deeply" in diagnostics[0].message
-    for depth in (500, 950):  # parsed, but deeper than the field wants: shown abbreviated, no RecursionError
+    for depth in (20, 60):  # parsed, but deeper than the field wants: shown abbreviated
         assert refused('{"done": [' + "[" * depth + "]" * depth + "]}") == [
             "done[0]: Input should be a valid string (found [[[...]]])"]
+    for depth in (500, 950):  # refused before parsing, whatever the caller's stack depth
+        value, diagnostics = read('{"done": [' + "[" * depth + "]" * depth + "]}")
+        assert value is None and "nested too deeply" in diagnostics[0].message
+    assert read('{"done": ["[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[["]}')[0] is not None
     assert refused('{"done": [], "time": 1, "done": ["a"]}') == ["done: duplicate key"]
     assert refused('{"robots": {"g": {"down": true, "down": false}}}') == ["robots.g.down: duplicate key"]
     assert refused("[1, 2]")[0].startswith("the file: Input should be")
