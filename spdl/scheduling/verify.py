@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from spdl import ir
+from spdl.scheduling.provenance import foreign_schedule
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
 from spdl.semantics.instance import Instance
 from spdl.structure import eligible_robots
@@ -35,8 +36,13 @@ class Violation:
 
 
 def verify(model: ir.Model, schedule: Schedule) -> list[Violation]:
-    """Every violation of ``schedule`` against ``model``; empty means valid."""
-    return _Verifier(model, schedule).run()
+    """Every violation of ``schedule`` against ``model``; empty means valid. A schedule evidently
+    made for another model gets a ``foreign-schedule`` violation first, then the details."""
+    violations = _Verifier(model, schedule).run()
+    foreign = foreign_schedule(model, schedule)
+    if foreign is not None:
+        violations.insert(0, Violation("foreign-schedule", foreign))
+    return violations
 
 
 class _Verifier:

@@ -84,3 +84,12 @@ def test_energy_budget():
         {"job": "b", "plan": "p1", "start": 1, "end": 2, "robots": {"w": "r"}}])
     (v,) = verify(model, s)
     assert v.rule == "energy" and v.robots == ["r"]
+
+
+def test_a_schedule_of_another_model_is_said_to_be_foreign_first():
+    model = spdl.load(ROOT / "examples" / "block_and_post.spd")
+    other = spdl.loads("operation w;\nrobot r { can w = 1 s; }\njob a { plan { w } }\njob b { plan { w } }\n")
+    violations = verify(model, dispatch(other, "ect"))
+    assert violations[0].rule == "foreign-schedule" and "does not belong" in violations[0].message
+    assert len(violations) > 1
+    assert all(v.rule != "foreign-schedule" for v in verify(model, dispatch(model, "ect")))
