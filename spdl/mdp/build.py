@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from spdl import ir
+from spdl.diagnostics import Diagnostic
 from spdl.mdp import discretise as disc
 from spdl.mdp.kernels import DONE as JOB_DONE
 from spdl.mdp.kernels import FIN, Component, Kernel
@@ -90,6 +91,23 @@ class MdpOptions:
             raise MdpError("the tick must be a positive number")
         if not (0 <= self.tail < 0.01):
             raise MdpError("the tail tolerance must be in [0, 0.01)")
+
+
+def unsupported(model: ir.Model) -> list[Diagnostic]:
+    """What the MDP does not model, as E606 diagnostics at the declarations (the backend's ``accepts``)."""
+    out = []
+    for j in model.jobs:
+        if j.deadline is not None and j.name not in model.state.jobs_done:
+            out.append(Diagnostic("E606", f"the mdp target does not model deadlines (job `{j.name}`): a stochastic "
+                                  "duration can always miss one", model.span_of("job", j.name, "deadline")
+                                  or model.span_of("job", j.name),
+                                  help="remove the deadline, or use `spdl solve` (CP-SAT)"))
+    for r in model.robots:
+        if r.energy_capacity is not None or model.state.robots.get(r.name, ir.RobotState()).energy is not None:
+            out.append(Diagnostic("E606", f"the mdp target does not model energy budgets (robot `{r.name}`)",
+                                  model.span_of("robot", r.name, "energy") or model.span_of("robot", r.name),
+                                  help="remove the robot's `energy`, or use `spdl solve` (CP-SAT)"))
+    return out
 
 
 # --------------------------------------------------------------------- problem
@@ -172,16 +190,9 @@ class Problem:
     # ---------------------------------------------------------------- helpers
     def _unsupported(self) -> None:
         m = self.model
-        deadlines = [j.name for j in m.jobs if j.deadline is not None and j.name not in m.state.jobs_done]
-        if deadlines:
-            raise MdpError(f"the mdp target does not model deadlines (job `{deadlines[0]}`"
-                           + (f" and {len(deadlines) - 1} more" if len(deadlines) > 1 else "") + "): a stochastic "
-                           "duration can always miss one; remove them, or use `spdl solve` (CP-SAT)")
-        budgets = [r.name for r in m.robots if r.energy_capacity is not None
-                   or m.state.robots.get(r.name, ir.RobotState()).energy is not None]
-        if budgets:
-            raise MdpError(f"the mdp target does not model energy budgets (robot `{budgets[0]}`): remove the robot's "
-                           "`energy`, or use `spdl solve` (CP-SAT)")
+        refused = unsupported(m)
+        if refused:
+            raise MdpError(refused[0].message + (f" (and {len(refused) - 1} more)" if len(refused) > 1 else ""))
         if not m.jobs and m.scenarios:
             self.notes.append("the model has no jobs, only a scenario (a job stream for the gym backend): "
                               "nothing to schedule here")

@@ -16,6 +16,7 @@ from pydantic import Field
 
 from spdl import ir
 from spdl.backends.base import BackendError, BackendOptions, BaseBackend, OptionError, suffix_of
+from spdl.diagnostics import Diagnostic
 
 #: the default of ``max_states`` (spdl.mdp.build.MAX_STATES, repeated so that listing options stays light)
 MAX_STATES = 2_000_000
@@ -56,6 +57,12 @@ class MdpBackend(BaseBackend):
         except Exception as error:
             raise OptionError(str(error)) from None
         return opts, force
+
+    def accepts(self, model: ir.Model) -> list[Diagnostic]:
+        """Deadlines and energy budgets are refused (E606, at the declaration)."""
+        from spdl.mdp.build import unsupported
+
+        return unsupported(model)
 
     def compile(self, model: ir.Model, options: Any = None):
         """The built :class:`spdl.mdp.build.Mdp`."""

@@ -63,3 +63,14 @@ def test_the_cli_refuses_with_the_message(tmp_path, capsys):
     assert main(["mdp", str(path), "--max-states", "50000"]) == 1
     err = capsys.readouterr().err
     assert "error: the MDP" in err and "more than --max-states 50,000" in err and "largest contributors" in err
+
+
+def test_the_backend_refuses_what_the_mdp_does_not_model_through_accepts():
+    from spdl import backends
+
+    model = spdl.loads("operation w;\nrobot r { energy = 5 J; can w = 1 s, energy(1 J); }\n"
+                       "job j { deadline = 4 s; plan { w } }\n", "m.spd")
+    found = backends.accepts(backends.get("mdp"), model)
+    assert [d.code for d in found] == ["E606", "E606"]
+    assert all(d.span is not None and d.span.file == "m.spd" for d in found)
+    assert "deadlines" in found[0].message and "energy" in found[1].message
