@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from statistics import NormalDist
-from typing import Annotated, Any, ClassVar, Literal, Self, Union
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Final, Literal, Self, TypeAlias, Union
 
 import numpy as np
 from pydantic import (
@@ -33,7 +33,9 @@ from pydantic import (
 )
 
 #: what a parameter is: a time (a unit after the call applies to it), a probability in [0, 1], or a plain number
-TIME, PROBABILITY, PLAIN = "time", "probability", "plain"
+TIME: Final = "time"
+PROBABILITY: Final = "probability"
+PLAIN: Final = "plain"
 
 
 @dataclass(frozen=True, slots=True)
@@ -417,9 +419,13 @@ def _serialize_late(value: Any, handler: SerializerFunctionWrapHandler, info: Se
 
 
 #: any registered distribution, discriminated by ``kind`` (its JSON Schema is the union of the built-in ones)
-Distribution = Annotated[
-    Union[tuple(_REGISTRY.values())],  # noqa: UP007 - a union built from the registry
-    Field(discriminator="kind"),
-    WrapValidator(_validate_late),
-    WrapSerializer(_serialize_late),
-]
+if TYPE_CHECKING:
+    # the union is built at run time from the registry; statically it is the interface every member implements
+    Distribution: TypeAlias = BaseDistribution
+else:
+    Distribution = Annotated[
+        Union[tuple(_REGISTRY.values())],  # noqa: UP007 - a union built from the registry
+        Field(discriminator="kind"),
+        WrapValidator(_validate_late),
+        WrapSerializer(_serialize_late),
+    ]

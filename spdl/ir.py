@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from functools import cached_property
-from typing import Annotated, Literal
+from typing import Annotated, Literal, Protocol, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr
 
@@ -214,6 +214,22 @@ class Units(_Node):
 Objective = Literal["makespan", "weighted_completion", "travel"]
 
 
+class _Named(Protocol):
+    @property
+    def name(self) -> str: ...
+
+
+_N = TypeVar("_N", bound=_Named)
+
+
+def _by_name(items: list[_N]) -> dict[str, _N]:
+    return {item.name: item for item in items}
+
+
+def _default_objective() -> list[Objective]:
+    return ["makespan"]
+
+
 class Model(_Node):
     """One assembly problem."""
 
@@ -223,7 +239,7 @@ class Model(_Node):
     tick: float = 1.0
     metric: Literal["euclidean", "manhattan"] = "euclidean"
     #: criteria in lexicographic order
-    objective: list[Objective] = Field(default_factory=lambda: ["makespan"])
+    objective: list[Objective] = Field(default_factory=_default_objective)
     operations: list[Operation] = Field(default_factory=list)
     points: list[Point] = Field(default_factory=list)
     components: list[Component] = Field(default_factory=list)
@@ -238,7 +254,7 @@ class Model(_Node):
     state: InitialState = Field(default_factory=InitialState)
     doc: str | None = None
 
-    _source_map: dict[tuple, Span] = PrivateAttr(default_factory=dict)
+    _source_map: dict[tuple[str, ...], Span] = PrivateAttr(default_factory=dict)
 
     def __eq__(self, other: object) -> bool:
         """Models are equal when their content is: where they were written does not count."""
@@ -252,7 +268,7 @@ class Model(_Node):
 
     # lookups -----------------------------------------------------------
     @property
-    def source_map(self) -> dict[tuple, Span]:
+    def source_map(self) -> dict[tuple[str, ...], Span]:
         """``("job", name)``, ``("precedence", a, b)``, ... → where it was written."""
         return self._source_map
 
@@ -266,22 +282,19 @@ class Model(_Node):
         return self._source_map.get(tuple(key))
 
     def job(self, name: str) -> Job:
-        return self._by_name("jobs")[name]
+        return _by_name(self.jobs)[name]
 
     def robot(self, name: str) -> Robot:
-        return self._by_name("robots")[name]
+        return _by_name(self.robots)[name]
 
     def point(self, name: str) -> Point:
-        return self._by_name("points")[name]
+        return _by_name(self.points)[name]
 
     def component(self, name: str) -> Component:
-        return self._by_name("components")[name]
+        return _by_name(self.components)[name]
 
     def joint(self, name: str) -> Joint:
-        return self._by_name("joints")[name]
-
-    def _by_name(self, field: str) -> dict:
-        return {item.name: item for item in getattr(self, field)}
+        return _by_name(self.joints)[name]
 
     @cached_property
     def _overrides(self) -> dict[tuple[str, str], float]:
