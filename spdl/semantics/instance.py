@@ -146,7 +146,7 @@ class Instance:
                  max_options: int = MAX_OPTIONS):
         self.model = model
         self.timing = Timing(model, statistic, tick)
-        self.tick: float = float(self.timing.tick)  # type: ignore[arg-type]
+        self.tick: float = float(self.timing.tick)
         self.statistic = statistic
         self.travel_on = travel
         self.max_options = max_options

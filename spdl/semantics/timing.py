@@ -14,20 +14,26 @@ from dataclasses import dataclass, field
 
 from spdl import ir
 
+#: a memoised travel: (robot, where from, where to), a place being (point, coordinates)
+_TravelKey = tuple[str, tuple[str | None, tuple[float, ...]] | None, tuple[str | None, tuple[float, ...]] | None]
 
-@dataclass
+
+@dataclass(init=False)
 class Timing:
     model: ir.Model
-    statistic: str = "mean"
-    tick: float | None = None
+    statistic: str
+    #: the time step, in model time units (the model's own ``tick`` unless given)
+    tick: float
     #: largest |rounded - exact| over all durations, in model time units
-    rounding: float = 0.0
-    _durations: dict[tuple[str, str], int] = field(default_factory=dict, repr=False)
-    _travel: dict[tuple, int] = field(default_factory=dict, repr=False)
+    rounding: float
+    _durations: dict[tuple[str, str], int] = field(repr=False)
+    _travel: dict[_TravelKey, int] = field(repr=False)
 
-    def __post_init__(self) -> None:
-        if self.tick is None:
-            self.tick = self.model.tick
+    def __init__(self, model: ir.Model, statistic: str = "mean", tick: float | None = None) -> None:
+        self.model, self.statistic = model, statistic
+        self.tick = model.tick if tick is None else tick
+        self.rounding = 0.0
+        self._durations, self._travel = {}, {}
         robots = self.model.robots
         for robot in robots:
             for ability in robot.abilities:
