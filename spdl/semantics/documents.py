@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
-from pydantic_core import PydanticCustomError
+from pydantic_core import ErrorDetails, PydanticCustomError
 
 from spdl.diagnostics import Diagnostic, Span
 
@@ -88,7 +88,7 @@ def parse_document(text: str, cls: type[T], code: str, what: str, name: str = "<
     """Validate JSON ``text`` as ``cls``: the parsing and validation half of :func:`read_document`."""
     literals: dict[int, str] = {}
     keep: list[float] = []  # keeps the floats alive so their ids stay theirs
-    duplicates: list[tuple[dict, str]] = []
+    duplicates: list[tuple[dict[str, Any], str]] = []
 
     def number(literal: str) -> float:
         value = float(literal)
@@ -100,8 +100,8 @@ def parse_document(text: str, cls: type[T], code: str, what: str, name: str = "<
     def integer(literal: str) -> int | float:
         return number(literal) if len(literal) > _MAX_INT_DIGITS else int(literal)
 
-    def pairs(items: list[tuple[str, Any]]) -> dict:
-        result: dict = {}
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        result: dict[str, Any] = {}
         for key, value in items:
             if key in result:
                 duplicates.append((result, key))
@@ -184,7 +184,7 @@ def _join(loc: Sequence[int | str], key: str) -> str:
     return json_path([*loc, key])
 
 
-def _message(problem: dict, literals: dict[int, str]) -> str:
+def _message(problem: ErrorDetails, literals: dict[int, str]) -> str:
     message = problem.get("msg", "invalid")
     kind = problem.get("type")
     if kind == "extra_forbidden":
