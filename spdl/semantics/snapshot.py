@@ -45,7 +45,8 @@ def _point_or_coordinates(value: object, handler: ValidatorFunctionWrapHandler) 
         raise PydanticCustomError("place", "must be a point name or a list of 2 or 3 coordinates")
     if len(value) not in (2, 3):
         raise PydanticCustomError("place", "must be 2 or 3 coordinates, (x, y) or (x, y, z)")
-    return handler(value)
+    coordinates: list[float] = handler(value)
+    return coordinates
 
 
 #: where a robot is: a point name or 2 or 3 finite coordinates
@@ -256,15 +257,15 @@ def apply_snapshot(model: ir.Model, snapshot: Snapshot) -> ir.Model:
             else:
                 target.location = ir.Location(coords=tuple(rs.at))
     for robot in new.robots:
-        rs = state.robots.setdefault(robot.name, ir.RobotState())
-        rs.busy_until = max(rs.busy_until, snapshot.time)
+        robot_state = state.robots.setdefault(robot.name, ir.RobotState())
+        robot_state.busy_until = max(robot_state.busy_until, snapshot.time)
     for progress in in_progress.values():
         job = jobs[progress.job]
         for name in progress.robots:
-            rs = state.robots.setdefault(name, ir.RobotState())
-            rs.busy_until = max(rs.busy_until, progress.until)
+            robot_state = state.robots.setdefault(name, ir.RobotState())
+            robot_state.busy_until = max(robot_state.busy_until, progress.until)
             if job.end is not None:
-                rs.location = job.end
+                robot_state.location = job.end
     # successors of a job in progress cannot start before it ends
     ends = {p.job: p.until for p in in_progress.values()}
     for job in new.jobs:
