@@ -114,8 +114,8 @@ class AssemblyEnv(gym.Env):
         self.durations = durations
 
         if jobs == "scenario":
-            self.scenario = get_scenario(self.model, scenario)
-            sc = self.scenario
+            sc = get_scenario(self.model, scenario)
+            self.scenario: ir.Scenario | None = sc
             self.travel = sc.travel if travel is None else bool(travel)
             self.sim = Simulator(self.model, durations, self.travel, commit)
             templates = {t.name: t for t in self.model.templates}
@@ -201,6 +201,7 @@ class AssemblyEnv(gym.Env):
             specs = self._sample_specs(int(pseed))
             self._project, self._project_seed = None, int(pseed)
         else:
+            assert self._specs is not None  # the model's own jobs, listed in the constructor
             specs = self._specs
             self._project, self._project_seed = None, None
         if len(specs) > self.n_jobs and self.jobs_source == "model":
@@ -321,6 +322,7 @@ class AssemblyEnv(gym.Env):
     def _sample_specs(self, seed: int) -> list[JobSpec]:
         """The jobs of ``sample_project(model, scenario, seed)``, without building the model."""
         sc = self.scenario
+        assert sc is not None  # scenario mode
         rng = np.random.default_rng(seed)
         kinds = rng.choice(len(self._mix), size=sc.jobs, p=self._weights)
         locations = sample_locations(sc.region, sc.jobs, rng)
@@ -418,11 +420,14 @@ class AssemblyEnv(gym.Env):
                 state = f"busy until {sim.free_at[r]}" + (f" on {sim.jobs[j].name}" if j >= 0 else "")
             else:
                 state = "idle"
-            if sim.reserved[r] is not None:
-                state += f", reserved for {sim.jobs[sim.reserved[r][0]].name}"
+            reserved = sim.reserved[r]
+            if reserved is not None:
+                state += f", reserved for {sim.jobs[reserved[0]].name}"
             lines.append(f"  {robot.name}: {state}")
         for s, j in enumerate(sim.visible):
-            lines.append(f"  [{s}] {sim.jobs[j].name} waited {sim.now - sim.t0[j]}")
+            t0 = sim.t0[j]
+            assert t0 is not None  # a visible job has been released
+            lines.append(f"  [{s}] {sim.jobs[j].name} waited {sim.now - t0}")
         return "\n".join(lines)
 
 
@@ -442,11 +447,11 @@ def _bounding_box(model: ir.Model, regions) -> tuple[np.ndarray, np.ndarray]:
     for c in model.components:
         add(c.start)
         add(c.goal)
-    for j in model.joints:
-        add(j.location)
-    for j in model.jobs:
-        add(j.start)
-        add(j.end)
+    for joint in model.joints:
+        add(joint.location)
+    for job in model.jobs:
+        add(job.start)
+        add(job.end)
     for region in regions:
         if isinstance(region, ir.Grid):
             points.append((0.0, 0.0))

@@ -118,7 +118,7 @@ class ReplayPolicy(Policy):
     def __init__(self, schedule: Schedule):
         self.schedule = schedule
         self.deviations = 0
-        self._env_id = None
+        self._env_id: int | None = None
 
     def reset(self, env, seed: int | None = None) -> None:
         env = env.unwrapped

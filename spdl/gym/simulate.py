@@ -145,7 +145,7 @@ def simulate(model: ir.Model, policies: list[str], episodes: int, seed: int = 0,
                     fixed = schedule
                     stats.optimal += schedule.status == "optimal"
                     stats.solves += 1
-                policy = ReplayPolicy(schedule)
+                policy: Policy = ReplayPolicy(schedule)
                 policy.reset(env)
                 _record(stats, finish_episode(env, policy))
                 if progress:

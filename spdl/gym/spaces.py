@@ -57,7 +57,7 @@ class ObservationBuilder:
         R = sim.n_robots
         self.robot_width = 4 + self.n_types + 1 + self.dims
         self.slot_width = 1 + self.n_types + self.dims + 1
-        shapes = {"robots": (R, self.robot_width), "queue": (visible, self.slot_width)}
+        shapes: dict[str, tuple[int, ...]] = {"robots": (R, self.robot_width), "queue": (visible, self.slot_width)}
         if distances:
             shapes["distances"] = (R, visible)
         if projections:
@@ -74,7 +74,7 @@ class ObservationBuilder:
             at += size
         self.flat_space = spaces.Box(0.0, 1.0, shape=(self.size,), dtype=np.float32)
         self.space = self.flat_space if flat else self.dict_space
-        self._loc_cache: dict[int, np.ndarray] = {}
+        self._loc_cache: dict[int, list[float]] = {}
 
     def _coords(self, loc_id: int) -> list[float]:
         found = self._loc_cache.get(loc_id)
@@ -131,7 +131,9 @@ class ObservationBuilder:
                 onehot[spec.type] = 1.0
             put(onehot)
             put(self._coords(spec.start))
-            w = now - sim.t0[j]
+            t0 = sim.t0[j]
+            assert t0 is not None  # a visible job has been released
+            w = now - t0
             out.append(w / (w + T))
         put([0.0] * (self.slot_width * (self.V - len(visible))))
         if self.distances:
