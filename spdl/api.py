@@ -8,7 +8,7 @@ and :func:`mdp` here; the CLI only parses arguments and prints.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +18,7 @@ from spdl.lang.checks import check_model
 from spdl.lang.expand import Expanded, expand
 from spdl.lang.lower import lower
 from spdl.lang.parser import gc_paused
+from spdl.lang.sources import read_source_file
 
 
 @dataclass
@@ -33,9 +34,13 @@ class Compilation:
         return not any(d.is_error for d in self.diagnostics)
 
 
-def compile_source(text: str, filename: str = "<input>", read=None) -> Compilation:
+def compile_source(text: str, filename: str = "<input>", read=None, *,
+                   include_path: Sequence[str | os.PathLike[str]] | None = None, max_bytes: int | None = None) -> Compilation:
+    """The front end on ``text``. Includes may read ``.spd`` files below the folder of ``filename``
+    (standard input: the working directory) and below ``include_path``; ``max_bytes`` caps all
+    sources together (default 16 MiB or ``$SPDL_MAX_SOURCE_BYTES``)."""
     with gc_paused():
-        expanded = expand(text, filename, read)
+        expanded = expand(text, filename, read, include_path, max_bytes)
         diagnostics = list(expanded.diagnostics)
         model, lowering = lower(expanded)
         diagnostics += lowering
@@ -59,39 +64,36 @@ def _dedupe(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
     return out
 
 
-def _read_path(path: str | Path) -> tuple[str, str]:
-    p = Path(path)
-    try:
-        return p.read_text(encoding="utf-8"), str(path)
-    except FileNotFoundError:
-        raise SpdlError([Diagnostic("E501", f"file not found: {path}")]) from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise SpdlError([Diagnostic("E501", f"cannot read {path}: {error}")]) from None
+def _read_path(path: str | Path, max_bytes: int | None = None) -> tuple[str, str]:
+    return read_source_file(path, max_bytes), str(path)  # regular files only, size-capped; raises SpdlError
 
 
-def loads(text: str, filename: str = "<input>") -> ir.Model:
+def loads(text: str, filename: str = "<input>", *, include_path: Sequence[str | os.PathLike[str]] | None = None,
+          max_bytes: int | None = None) -> ir.Model:
     """Parse, validate and lower ``text``; raise :class:`SpdlError` if it has errors."""
-    result = compile_source(text, filename)
+    result = compile_source(text, filename, include_path=include_path, max_bytes=max_bytes)
     if not result.ok:
         raise SpdlError(result.diagnostics)
     return result.model
 
 
-def load(path: str | Path) -> ir.Model:
-    text, name = _read_path(path)
-    return loads(text, name)
+def load(path: str | Path, *, include_path: Sequence[str | os.PathLike[str]] | None = None,
+         max_bytes: int | None = None) -> ir.Model:
+    text, name = _read_path(path, max_bytes)
+    return loads(text, name, include_path=include_path, max_bytes=max_bytes)
 
 
-def check(source: str | Path, filename: str | None = None) -> list[Diagnostic]:
+def check(source: str | Path, filename: str | None = None, *,
+          include_path: Sequence[str | os.PathLike[str]] | None = None, max_bytes: int | None = None) -> list[Diagnostic]:
     """Diagnostics for ``source``: a :class:`~pathlib.Path` is read, a ``str`` is the text itself.
     A built :class:`~spdl.ir.Model` can be checked with :func:`validate`."""
     if isinstance(source, Path):
         try:
-            text, name = _read_path(source)
+            text, name = _read_path(source, max_bytes)
         except SpdlError as error:
             return error.diagnostics
-        return compile_source(text, name).diagnostics
-    return compile_source(source, filename or "<input>").diagnostics
+        return compile_source(text, name, include_path=include_path, max_bytes=max_bytes).diagnostics
+    return compile_source(source, filename or "<input>", include_path=include_path, max_bytes=max_bytes).diagnostics
 
 
 def validate(model: ir.Model) -> list[Diagnostic]:

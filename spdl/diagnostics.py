@@ -82,6 +82,7 @@ CODES: dict[str, str] = {
     "E002": "invalid character",
     "E003": "unterminated comment or string",
     "E004": "nesting too deep",
+    "E005": "input too large",
     # names
     "E101": "unknown name",
     "E102": "duplicate name",
@@ -97,6 +98,8 @@ CODES: dict[str, str] = {
     "E203": "arithmetic error",
     "E204": "type error",
     "E205": "expansion limit exceeded",
+    "E206": "value too large",
+    "E207": "time out of the integer backends' range",
     # distributions
     "E301": "invalid distribution parameter",
     "E302": "probability outside [0, 1]",
@@ -111,11 +114,14 @@ CODES: dict[str, str] = {
     # includes
     "E501": "include not found",
     "E502": "include cycle",
+    "E503": "include outside the project",
+    "E504": "not a regular source file",
     # warnings
     "W001": "unused declaration",
     "W002": "affix job not preceded by its components' moves",
     "W003": "doc comment attached to nothing",
     "W004": "plan can never be staffed",
+    "W005": "tick too fine for time-stepping backends",
 }
 
 

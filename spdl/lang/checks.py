@@ -10,6 +10,7 @@ import networkx as nx
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, Severity
+from spdl.lang.limits import tick_range_problems
 from spdl.structure import _matching_size, eligible_robots, plan_staffable, precedence_graph
 
 
@@ -24,6 +25,8 @@ class Checker:
     def run(self) -> list[Diagnostic]:
         self.graph = precedence_graph(self.m)
         self._cycles()
+        # times that overflow the integer backends: found here, not as a crash in a solver
+        self.out += tick_range_problems(self.m)
         if not self.m.complete:
             # declarations, plans or arcs with errors were dropped: what follows would
             # report their absence ("no robot can grasp") as new problems

@@ -260,7 +260,7 @@ class Expander:
         outside = self._outside(key, stmt.path)
         if outside:
             return self._refuse("E503", f"cannot include {_quoted(stmt.path)}: {outside}", stmt,
-                                notes=["includes may only read files inside the project: " + ", ".join(self.out.include_roots)],
+                                notes=["includes may only read files inside " + ", ".join(_shown(r) for r in self.out.include_roots)],
                                 help="move the file into the project, or allow its folder as an include root "
                                      "(`--include-path DIR`, or `include_path=[...]` in the API)")
         real = _real(key)
@@ -649,6 +649,17 @@ def _inside(real: str, roots: list[str]) -> bool:
         except ValueError:  # another drive, or relative against absolute
             continue
     return False
+
+
+def _shown(root: str) -> str:
+    """A root as people read it: relative to the working directory when below it."""
+    try:
+        here = os.path.realpath(os.curdir)
+        if _inside(root, [here]):
+            return os.path.relpath(root, here) if root != here else "the working directory"
+    except (OSError, ValueError):
+        pass
+    return root
 
 
 def _quoted(path: str) -> str:

@@ -8,7 +8,9 @@ of every statement and the rest of the file still yields its declarations.
 
 from __future__ import annotations
 
+import bisect
 import contextlib
+import copy
 import functools
 import gc
 import re
@@ -22,6 +24,10 @@ from spdl.lang import ast
 
 MAX_ERRORS = 25
 MAX_DEPTH = 200
+#: missing `;` supplied in one file before recovery gives up
+MAX_INSERTED = 200
+#: characters of one name or number: a megabyte identifier is no model, and costs every name lookup
+MAX_NAME = 256
 
 #: Words a top-level statement starts with; used to resynchronise after an error.
 STATEMENT_KEYWORDS = (
@@ -282,6 +288,8 @@ def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]
             region = scan.statement_at(pos) or (pos, end)
             work = _mask(work, min(region[0], pos), max(region[1], end))
         scan = _Scan(work)
+    if _LONG_WORD.search(work):
+        work = _mask_long_words(work, text, file, scan, diagnostics)
     if scan.max_nesting > 64:
         diagnostics.append(
             Diagnostic(
@@ -355,21 +363,72 @@ def _parse_collecting(text: str, comments: list[ast.Comment], on_error=None) -> 
 _COMMENT_RE = re.compile(r'"([^"\\\n]|\\.)*"|//[^\n]*|/\*(.|\n)*?\*/')
 
 
-def _code_end(text: str, pos: int) -> int:
-    """Where the code before ``pos`` ends: after its last token, before blanks and comments."""
-    comments = {m.end(): m.start() for m in _COMMENT_RE.finditer(text, 0, pos) if m.group(0).startswith("/")}
-    end = len(text[:pos].rstrip())
-    while end in comments:
-        end = len(text[: comments[end]].rstrip())
+def _code_end(text: str, pos: int, comments: dict[int, int] | None = None) -> int:
+    """Where the code before ``pos`` ends: after its last token, before blanks and comments.
+    ``comments`` (end → start of every comment, from :func:`_comment_ends`) saves a pass over the text."""
+    if comments is None:
+        comments = _comment_ends(text, pos)
+    end = _blank_start(text, pos)
+    while end in comments and end <= pos:
+        end = _blank_start(text, comments[end])
     return end
+
+
+def _comment_ends(text: str, pos: int | None = None) -> dict[int, int]:
+    return {m.end(): m.start() for m in _COMMENT_RE.finditer(text, 0, len(text) if pos is None else pos)
+            if m.group(0).startswith("/")}
+
+
+def _blank_start(text: str, pos: int) -> int:
+    """``len(text[:pos].rstrip())`` without copying the text before ``pos``."""
+    while pos > 0 and text[pos - 1].isspace():
+        pos -= 1
+    return pos
 
 
 def _find_comments(text: str) -> list[ast.Comment]:
     found = []
+    lines = _Lines(text)
     for m in _COMMENT_RE.finditer(text):
         if m.group(0).startswith("/"):
-            found.append(ast.Comment(m.group(0), _span_at(text, "", m.start(), m.end())))
+            (line, col), (end_line, end_col) = lines.at(m.start()), lines.at(m.end())
+            found.append(ast.Comment(m.group(0), Span("", line, col, end_line, end_col)))
     return found
+
+
+class _Lines:
+    """Line and column of offsets in one text, by bisection (counting newlines from the start
+    for every comment made a file of many comments quadratic)."""
+
+    def __init__(self, text: str):
+        self.starts = [0] + [m.end() for m in re.finditer("\n", text)]
+
+    def at(self, pos: int) -> tuple[int, int]:
+        i = bisect.bisect_right(self.starts, pos) - 1
+        return i + 1, pos - self.starts[i] + 1
+
+
+_LONG = "[A-Za-z0-9_]{" + str(MAX_NAME + 1) + ",}"
+_LONG_WORD = re.compile(_LONG)
+_WORD_OR_SKIP = re.compile(r'"(?:[^"\\\n]|\\.)*"|//[^\n]*|/\*[\s\S]*?\*/|' + _LONG)
+
+
+def _mask_long_words(work: str, text: str, file: str, scan: _Scan, diagnostics: list[Diagnostic]) -> str:
+    """E005 for each overlong name or number outside strings and comments; its statement is blanked."""
+    found = 0
+    for m in _WORD_OR_SKIP.finditer(work):
+        word = m.group(0)
+        if word[0] in '"/':
+            continue
+        what = "number" if word[0].isdigit() else "name"
+        diagnostics.append(Diagnostic("E005", f"this {what} is {len(word):,} characters long; the limit is {MAX_NAME}",
+                                      _span_at(text, file, m.start(), m.start() + 1), help=f"use a shorter {what}"))
+        region = scan.statement_at(m.start()) or (m.start(), m.end())
+        work = _mask(work, min(region[0], m.start()), max(region[1], m.end()))
+        found += 1
+        if found >= MAX_ERRORS:
+            break
+    return work
 
 
 @functools.cache
@@ -387,6 +446,7 @@ def _keyword_terminals() -> dict[str, str]:
 def _semicolon_inserter(text: str, file: str, inserted: dict[int, Diagnostic]):
     """Recovery for the most common slip, a statement without its `;` before a new
     line or a `}`: report it, supply the `;` and parse on, so the statement is kept."""
+    comments: dict[int, int] = {}  # filled at the first error, reused by the next ones
 
     def on_error(error: UnexpectedInput) -> bool:
         if not isinstance(error, UnexpectedToken):
@@ -394,17 +454,23 @@ def _semicolon_inserter(text: str, file: str, inserted: dict[int, Diagnostic]):
         parser, token = error.interactive_parser, error.token
         at_end = token.type == "$END"
         pos = len(text) if at_end else token.start_pos
-        prev = _code_end(text, pos)
-        if prev == 0 or not (at_end or text.count("\n", prev, pos) or token.value == "}") or "SEMICOLON" not in parser.accepts():
+        if not comments:
+            comments.update(_comment_ends(text))
+            comments.setdefault(-1, -1)  # computed, even when the text has no comment
+        prev = _code_end(text, pos, comments)
+        if prev not in inserted and len(inserted) >= MAX_INSERTED:
+            return False  # a file of hundreds of slips: report it as too many errors, do not walk it all
+        if prev == 0 or not (at_end or text.count("\n", prev, pos) or token.value == "}") or "SEMICOLON" not in parser.choices():
             return False
-        line, col = _line_col(text, prev)
+        if not lines:
+            lines.append(_Lines(text))
+        line, col = lines[0].at(prev)
         semicolon = Token("SEMICOLON", ";", start_pos=prev, line=line, column=col, end_line=line, end_column=col + 1, end_pos=prev + 1)
         if token.type == "NAME" and token.value in _keyword_terminals():
             # the contextual lexer read the keyword that follows as a plain name
             token = Token.new_borrow_pos(_keyword_terminals()[token.value], token.value, token)
-        trial = parser.copy()
-        trial.feed_token(semicolon)
-        if token.type not in trial.accepts():
+        # trial runs on shallow copies: a deep copy holds every tree so far, and made recovery quadratic
+        if not _takes(parser, [semicolon, token]):
             return False
         parser.feed_token(semicolon)
         if at_end:
@@ -412,11 +478,28 @@ def _semicolon_inserter(text: str, file: str, inserted: dict[int, Diagnostic]):
         else:
             parser.feed_token(token)
             found = f"`{token.value}`" + (" on the next line" if text.count("\n", prev, pos) else "")
-        inserted.setdefault(prev, Diagnostic("E001", "expected `;`", _span_after(text, file, prev),
+        inserted.setdefault(prev, Diagnostic("E001", "expected `;`", Span(file, line, col, line, col + 1),
                                              notes=[f"found {found}"], help="end the statement with `;`"))
         return True
 
+    lines: list[_Lines] = []  # made at the first error
     return on_error
+
+
+def _takes(parser, tokens: list[Token]) -> bool:
+    """Whether ``parser`` accepts ``tokens`` in turn (tried on a copy without tree building)."""
+    trial = parser.copy(deepcopy_values=False)
+    conf = copy.copy(trial.parser_state.parse_conf)
+    conf.callbacks = {}
+    trial.parser_state.parse_conf = conf
+    try:
+        for tok in tokens:
+            if tok.type not in trial.choices():
+                return False
+            trial.feed_token(tok)
+    except (UnexpectedInput, KeyError):
+        return False
+    return True
 
 
 def _syntax_diagnostic(text: str, file: str, error: UnexpectedInput) -> tuple[Diagnostic, int]:

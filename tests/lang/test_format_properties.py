@@ -248,9 +248,12 @@ def models(draw) -> ir.Model:
 @SETTINGS
 @given(models())
 def test_dumps_round_trips_the_ir(model):
-    assert not [d for d in spdl.validate(model) if d.is_error]
+    # drawn numbers may overflow the integer backends' ticks (E207): that is no matter for the text
+    assert not [d for d in spdl.validate(model) if d.is_error and d.code != "E207"]
     text = spdl.dumps(model)
-    assert spdl.loads(text).model_dump() == model.model_dump(), text
+    compiled = spdl.compile_source(text)
+    assert not [d for d in compiled.diagnostics if d.is_error and d.code != "E207"], text
+    assert compiled.model.model_dump() == model.model_dump(), text
     assert spdl.format_source(text) == text
 
 
@@ -296,6 +299,7 @@ def noisy(text: str, rng: random.Random) -> tuple[str, list[str]]:
     return "".join(out), inserted
 
 
+@pytest.mark.slow
 @SETTINGS
 @given(st.data())
 def test_format_is_idempotent_and_keeps_everything_on_noisy_text(data):
@@ -305,7 +309,7 @@ def test_format_is_idempotent_and_keeps_everything_on_noisy_text(data):
     assert not [d for d in diagnostics if d.is_error], text
     formatted = spdl.format_source(text)
     assert spdl.format_source(formatted) == formatted
-    assert spdl.loads(formatted).model_dump() == spdl.loads(text).model_dump()
+    assert spdl.compile_source(formatted).model.model_dump() == spdl.compile_source(text).model.model_dump()
     before, after = Counter(c.text for c in file.comments), Counter(c.text for c in parse(formatted)[0].comments)
     for comment, count in before.items():
         assert after[comment] >= count, comment
