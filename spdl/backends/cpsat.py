@@ -40,6 +40,12 @@ from spdl.semantics.timing import Timing
 
 ENERGY_SCALE = 1000
 WEIGHT_SCALE = 1000
+#: above this many jobs the warm-start ECT sees the first ECT_WINDOW jobs of the queue (it is quadratic)
+WINDOW_ABOVE = 2000
+ECT_WINDOW = 100
+#: above this many jobs on a model with travel, no CP-SAT model is built: the routes search alone
+#: (the per-robot circuits have a literal per ordered pair of jobs)
+LEAN_ABOVE = 400
 
 
 @dataclass
@@ -55,6 +61,11 @@ class Options:
     improve_seconds: float | None = None
     #: called as ``on_solution(seconds, objective)`` for each improving solution
     on_solution: Callable[[float, float], None] | None = None
+    #: called with a :class:`Progress` on every improvement, bound and phase change
+    on_progress: Callable[[Progress], None] | None = None
+    #: a schedule of this model to start from instead of the ECT dispatch (when it verifies), e.g. the rest
+    #: of the current plan when replanning (spdl.execution)
+    hint: Schedule | None = None
 
 
 @dataclass
@@ -161,13 +172,15 @@ def _warm_start(model: ir.Model, instance: Instance, options: Options, budget: B
     ``(schedule, hint_only)``; a warm start that breaks a rule (e.g. a deadline) is a hint, not a horizon."""
     if not options.warm_start or not instance.jobs:
         return None, True
-    try:
-        warm = dispatch(model, "ect", commit="early", instance=instance)
-    except DispatchError:
-        return None, True
-    seconds = options.improve_seconds
-    if seconds is None:
-        seconds = min(2.0, 0.2 * options.time_limit, 0.04 * len(instance.jobs))  # small models need little
+    if options.hint is not None and not verify(model, options.hint):
+        warm = options.hint
+    else:
+        try:  # full-knowledge ECT is quadratic: above WINDOW_ABOVE jobs it sees a window of the queue
+            window = ECT_WINDOW if len(instance.jobs) > WINDOW_ABOVE else None
+            warm = dispatch(model, "ect", commit="early", instance=instance, window=window)
+        except DispatchError:
+            return None, True
+    seconds = options.improve_seconds or 0.0  # no fixed phase: the routes search runs beside CP-SAT instead
     seconds = min(seconds, 0.5 * budget.remaining())
     if seconds > 0:
         warm = improve(model, warm, seconds, options.seed, instance=instance)

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import bisect
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -41,6 +42,9 @@ from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
 from spdl.semantics.instance import Instance, JobSpec, Option, job_type
+
+if TYPE_CHECKING:
+    from spdl.semantics.snapshot import Snapshot
 
 #: attempts of one operation before a run of major failures is cut short
 MAX_ATTEMPTS = 1000
@@ -484,3 +488,58 @@ class Simulator:
         return Schedule(status="simulated" if self.finished else "partial", objective=makespan, makespan=makespan,
                         tick=tick, jobs=entries, method=method,
                         duration="mean" if self.sampled else self.timing.statistic)
+
+    # ------------------------------------------------------------------ snapshot (replanning a running execution)
+    def snapshot(self, until: dict[int, int] | None = None) -> Snapshot:
+        """Where this run stands now, as an online planner may see it (:mod:`spdl.semantics.snapshot`).
+
+        Jobs that ended are ``done``. Jobs assigned but not ended (running, or committed with robots on
+        their way) are ``in_progress``, each with the robots whose last commitment it is, until its
+        *projected* end — ``until[j]`` ticks if given, else the statistic durations from what has been
+        observed (actual ends of finished jobs, the actual start of a running job), never before now: a
+        sampled end that has not happened stays hidden. A job whose robots all went on to later
+        commitments is ``done`` for the planner (the format gives a robot one job in progress). Robots:
+        where they are or will be (their last job's end), down, their remaining energy."""
+        from spdl.semantics.snapshot import InProgress, RobotSnapshot, Snapshot
+
+        now, tick, given = self.now, self.tick, until or {}
+        free = list(self.busy0)  # projected ends, replayed over the commitments in order
+        loc = list(self.loc0)
+        ends: dict[int, int] = {}
+        for a in self.log:
+            spec, j = self.jobs[a.job], a.job
+            if self.done[j]:
+                end = a.end
+            elif j in given:
+                end = max(now, given[j])
+            elif a.start <= now:  # running: its actual start is known
+                end = max(now, a.start + a.option.duration)
+            else:
+                start = max(now, spec.release)
+                for p in spec.preds:
+                    start = max(start, ends.get(p, now))
+                for r in a.option.robots:
+                    start = max(start, max(free[r], now) + self.travel(r, loc[r], spec.start))
+                end = start + a.option.duration
+            ends[j] = end
+            for r in a.option.robots:
+                free[r] = end
+                if spec.end != self.loc_none:
+                    loc[r] = spec.end
+                elif spec.start != self.loc_none:
+                    loc[r] = spec.start
+        done, progress = [], []
+        for a in self.log:
+            j = a.job
+            robots = [self.robots[r].name for r in a.option.robots if self.cur_job[r] == j]
+            if self.done[j] or not robots:
+                done.append(self.jobs[j].name)
+            else:
+                progress.append(InProgress(job=self.jobs[j].name, robots=robots, until=ends[j] * tick))
+        robots: dict[str, RobotSnapshot] = {}
+        for r, robot in enumerate(self.robots):
+            place = self.locations[self.loc[r]]
+            at = None if place is None else (place.point or list(place.coords))
+            energy = None if self.capacity[r] is None else max(0.0, self.capacity[r] - self.energy[r])  # type: ignore[operator]
+            robots[robot.name] = RobotSnapshot(at=at, down=self.down[r], energy=energy)  # type: ignore[arg-type]
+        return Snapshot(time=now * tick, done=done, in_progress=progress, robots=robots)

@@ -1,0 +1,425 @@
+"""Execution under uncertainty: a model's stochastic execution under a policy, episode after episode.
+
+The execution is the simulator's (:class:`spdl.semantics.simulator.Simulator`, ``durations="sample"``:
+the same sampling as the Gym backend — each operation's durations, minor delays and major-failure
+restarts drawn when its job is assigned, hidden from the policy until the job ends). Policies:
+
+* ``replay`` — the offline CP-SAT plan (planned on the ``duration`` statistic, ``mean`` or ``pNN``),
+  followed with its plans, robots and each robot's order; times shift (:class:`~spdl.execution.plan.PlanFollower`,
+  robots committed ahead as CP-SAT plans them: ``commit="early"``);
+* ``replan`` — the same plan, re-solved at each *deviation*: a job ending more than the threshold
+  later or earlier than planned, or a job still running (or not started) more than the threshold past
+  its planned end (how a major failure shows itself: the restart is not announced). The new plan is
+  CP-SAT on the snapshot of the running simulation (:meth:`Simulator.snapshot`, applied with
+  :func:`~spdl.semantics.snapshot.apply_snapshot`), warm-started from the rest of the current plan,
+  within a per-replan budget of deterministic time;
+* ``ect``, ``greedy``, ``random`` — the online dispatching rules of :mod:`spdl.scheduling.rules`
+  (``commit="idle"`` by default, as ``spdl simulate`` runs them);
+* ``mdp`` — the exact MDP's optimal policy in the Gym environment (:class:`spdl.mdp.gym_bridge.MdpEnvPolicy`,
+  event queries), for models small enough.
+
+Episode ``i`` of a run with seed ``S`` draws from :func:`~spdl.execution.executor.item_seed` ``(S, i)``,
+the same for every policy, executor and number of workers.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from spdl import ir
+from spdl.diagnostics import SpdlError
+from spdl.execution import executor
+from spdl.execution.plan import Justified, PlanBroken, PlanFollower, left_justify, plan, restrict
+from spdl.execution.stats import summarize
+from spdl.scheduling.rules import ECTRule, make_rule
+from spdl.scheduling.schedule import Schedule
+from spdl.semantics.simulator import Simulator
+
+POLICIES = ("replay", "replan", "ect", "greedy", "random", "mdp")
+PLANNED = ("replay", "replan")
+#: options per job a rule considers (the Gym env's action-space cap, so the rules act as in `spdl simulate`)
+RULE_OPTIONS = 32
+THRESHOLD = re.compile(r"\s*(\d+(\.\d*)?|\.\d+)\s*(%?)\s*")
+
+
+@dataclass(frozen=True)
+class ExecuteOptions:
+    """How policies are run (docs/uncertainty.md)."""
+
+    #: the statistic the plan is made with (replay, replan): ``mean`` or ``pNN``
+    duration: str = "mean"
+    #: a deviation: ``"10%"`` of the job's planned duration, or a time in model units (``"30"``); at least one tick
+    threshold: str = "10%"
+    #: deterministic seconds of CP-SAT per replan (about seconds of one core)
+    replan_time: float = 0.5
+    #: deterministic seconds of CP-SAT for the initial plan
+    plan_time: float = 5.0
+    #: CP-SAT's seed (fixed for a run: the plans do not depend on the episode)
+    plan_seed: int = 0
+    #: at most this many replans per episode
+    max_replans: int = 1000
+    #: an overdue running job is assumed to need this share of its planned duration again
+    overdue: float = 0.5
+    #: the dispatching rules' commit rule (replay and replan commit early; the MDP idle)
+    commit: str = "idle"
+    #: keep each replan's snapshot, snapshot model and schedule in the episode (tests, debugging)
+    trace: bool = False
+    #: keep each episode's trajectory
+    keep_schedule: bool = False
+
+
+def parse_threshold(text: str) -> tuple[float, bool]:
+    """``"10%"`` -> ``(0.1, True)``; ``"30"`` -> ``(30.0, False)``; :class:`ValueError` otherwise."""
+    found = THRESHOLD.fullmatch(str(text))
+    if found is None:
+        raise ValueError(f"a threshold is a time (`30`) or a share of the planned duration (`10%`), not `{text}`")
+    value = float(found.group(1))
+    return (value / 100.0, True) if found.group(3) else (value, False)
+
+
+@dataclass
+class Replan:
+    """One replan: when, why, and (with ``trace``) its snapshot, snapshot model and schedule."""
+
+    tick: int
+    reason: str
+    seconds: float
+    status: str
+    makespan: float | None = None
+    snapshot: Any = None
+    model: ir.Model | None = None
+    schedule: Schedule | None = None
+
+
+@dataclass
+class Episode:
+    index: int
+    seed: int
+    makespan: float | None
+    replans: int = 0
+    planning_seconds: float = 0.0
+    #: decisions taken off the plan because it could not be followed (a fallback to ECT)
+    deviations: int = 0
+    stuck: str | None = None
+    seconds: float = 0.0
+    trace: list[Replan] = field(default_factory=list)
+    schedule: Schedule | None = None
+
+
+# ------------------------------------------------------------------ the context shipped to workers
+@dataclass
+class Context:
+    model: ir.Model
+    policy: str
+    seed: int
+    options: ExecuteOptions
+    #: the initial plan (replay, replan), left-justified; planned once in the driver
+    plan: Schedule | None = None
+    plan_status: str | None = None
+
+
+def initial_plan(model: ir.Model, options: ExecuteOptions) -> tuple[Schedule, str, float]:
+    """The offline CP-SAT plan on ``options.duration``, left-justified: ``(schedule, status, seconds)``."""
+    planned = plan(model, options.duration, options.plan_time, options.plan_seed)
+    justified = left_justify(model, planned.schedule, options.duration)
+    return justified.schedule, planned.status, planned.seconds
+
+
+def make_worker(context: Context) -> Callable[[tuple[int, int]], Episode]:
+    """The episode runner for ``context.policy`` (built once per process)."""
+    if context.policy in PLANNED:
+        return PlanRunner(context)
+    if context.policy == "mdp":
+        return MdpRunner(context)
+    return RuleRunner(context)
+
+
+class RuleRunner:
+    """An online dispatching rule on the simulator (what ``spdl simulate --policy NAME --query event`` runs)."""
+
+    def __init__(self, context: Context):
+        self.model = context.model
+        self.sim = Simulator(self.model, "sample", commit=context.options.commit)
+        self.specs = self.sim.job_specs(self.model, {})
+        self.rule = make_rule(context.policy, context.seed)
+        self.limit = max(1, min(RULE_OPTIONS, max((len(s.options) for s in self.specs), default=1)))
+        self.keep = context.options.keep_schedule
+
+    def __call__(self, item: tuple[int, int]) -> Episode:
+        index, seed = item
+        started = time.perf_counter()
+        sim, rule, limit = self.sim, self.rule, self.limit
+        sim.load(self.specs, max(1, len(self.specs)), np.random.default_rng(seed))
+        rule.reset(seed)
+        idle = 0
+
+        def valid(j: int, k: int) -> bool:
+            return sim.startable(j, sim.jobs[j].options[k], idle)
+
+        while not sim.finished:
+            idle = sim.idle_bits()
+            nxt = sim.next_event()
+            choice = rule.choose(sim, valid, limit, nxt is not None)
+            if choice is not None:
+                sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
+                continue
+            if nxt is None:
+                return Episode(index, seed, None, stuck=sim.deadlock_reason(), seconds=time.perf_counter() - started)
+            sim.advance_to(nxt)
+        return Episode(index, seed, sim.makespan() * sim.tick, seconds=time.perf_counter() - started,
+                       schedule=sim.schedule(rule.name) if self.keep else None)
+
+
+class MdpRunner:
+    """The exact MDP's optimal policy in the Gym environment (event queries)."""
+
+    def __init__(self, context: Context):
+        from spdl.gym.env import AssemblyEnv
+        from spdl.mdp.gym_bridge import MdpEnvPolicy
+
+        self.env = AssemblyEnv(context.model, jobs="model", query="event", durations="sample", distances=False,
+                               observation="flat", reward="makespan")
+        self.policy = MdpEnvPolicy()
+
+    def __call__(self, item: tuple[int, int]) -> Episode:
+        from spdl.gym.simulate import run_episode
+
+        index, seed = item
+        started = time.perf_counter()
+        episode = run_episode(self.env, self.policy, seed=seed)
+        return Episode(index, seed, None if episode.makespan is None else float(episode.makespan),
+                       stuck=episode.reason, seconds=time.perf_counter() - started)
+
+
+class PlanRunner:
+    """``replay`` and ``replan``: the plan followed on the sampled simulator, re-solved at deviations."""
+
+    def __init__(self, context: Context):
+        self.model = context.model
+        self.options = context.options
+        self.replan = context.policy == "replan"
+        if context.plan is None:
+            raise ValueError("replay and replan need the initial plan in the context")
+        self.plan = context.plan
+        self.sim = Simulator(self.model, "sample", commit="early")
+        self.specs = self.sim.job_specs(self.model, {})
+        self.justified = left_justify(self.model, self.plan, self.options.duration)
+        self.threshold, self.relative = parse_threshold(self.options.threshold)
+        self.ect = ECTRule()
+
+    def _threshold(self, j: int) -> int:
+        sim = self.sim
+        a = sim.assigned[j]
+        if self.relative:
+            span = (a.option.duration if a is not None else 0) * self.threshold
+        else:
+            span = self.threshold / sim.tick
+        return max(1, int(math.ceil(span - 1e-9)))
+
+    def __call__(self, item: tuple[int, int]) -> Episode:
+        index, seed = item
+        started = time.perf_counter()
+        sim = self.sim
+        sim.load(self.specs, max(1, len(self.specs)), np.random.default_rng(seed))
+        episode = Episode(index, seed, None)
+        schedule = self.plan
+        follower = PlanFollower(sim, schedule)
+        names = [spec.name for spec in sim.jobs]
+        planned: dict[int, int] = {sim.jobs[j].index: self.justified.end[names[j]]
+                                   for j in range(sim.n) if names[j] in self.justified.end}
+        while not sim.finished:
+            choice = follower.choose()
+            if choice is not None:
+                sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
+                continue
+            nxt = sim.next_event()
+            if nxt is None:
+                fallback = self.ect.choose(sim, lambda j, k: sim.startable(j, sim.jobs[j].options[k]),
+                                           RULE_OPTIONS, False)
+                if fallback is None:
+                    episode.stuck = sim.deadlock_reason()
+                    break
+                episode.deviations += 1
+                sim.assign(fallback[0], sim.jobs[fallback[0]].options[fallback[1]])
+                continue
+            target = nxt
+            if self.replan:
+                for j in self._running(sim):
+                    check = planned.get(j, sim.now) + self._threshold(j) + 1
+                    if sim.now < check < target:
+                        target = check
+            advance = sim.advance_to(target)
+            if not self.replan:
+                continue
+            reasons = []
+            for c in advance.completed:
+                expected = planned.get(c.job)
+                if expected is not None and abs(c.end - expected) > self._threshold(c.job):
+                    reasons.append(f"`{names[c.job]}` ended at {c.end}, planned {expected}")
+            overdue: dict[int, int] = {}
+            for j in self._running(sim):
+                expected = planned.get(j, sim.now)
+                if sim.now > expected + self._threshold(j):
+                    a = sim.assigned[j]
+                    if a.start <= sim.now:  # type: ignore[union-attr]
+                        extra = max(1, int(math.ceil(self.options.overdue * a.option.duration)))  # type: ignore[union-attr]
+                        overdue[j] = sim.now + extra
+                    reasons.append(f"`{names[j]}` overdue (planned end {expected})")
+            if not reasons:
+                continue
+            for j in overdue:  # never the same overdue check twice
+                planned[j] = overdue[j]
+            for j in self._running(sim):
+                if sim.now > planned.get(j, sim.now) + self._threshold(j):
+                    planned[j] = sim.now
+            if episode.replans >= self.options.max_replans:
+                continue
+            replanned = self._replan(sim, schedule, overdue, "; ".join(reasons), episode)
+            if replanned is None:
+                continue
+            schedule, justified, untils = replanned
+            follower = PlanFollower(sim, schedule)
+            for j, end in untils.items():
+                planned[j] = end
+            for name, end in justified.end.items():
+                planned[self.sim_index[name]] = end
+        episode.seconds = time.perf_counter() - started
+        if sim.finished:
+            episode.makespan = sim.makespan() * sim.tick
+        if self.options.keep_schedule:
+            episode.schedule = sim.schedule("replan" if self.replan else "replay")
+        return episode
+
+    @property
+    def sim_index(self) -> dict[str, int]:
+        return {spec.name: spec.index for spec in self.sim.jobs}
+
+    @staticmethod
+    def _running(sim: Simulator) -> list[int]:
+        """Jobs assigned and not ended (running, or committed and not started)."""
+        return [a.job for a in sim.log if not sim.done[a.job]]
+
+    def _replan(self, sim: Simulator, current: Schedule, overdue: dict[int, int], reason: str,
+                episode: Episode) -> tuple[Schedule, Justified, dict[int, int]] | None:
+        from spdl.semantics.snapshot import apply_snapshot
+
+        started = time.perf_counter()
+        statistic = self.options.duration
+        snapshot = sim.snapshot(until=overdue)
+        model = apply_snapshot(self.model, snapshot)
+        pending = {sim.jobs[j].name for j in range(sim.n) if sim.assigned[j] is None}
+        try:
+            hint: Schedule | None = left_justify(model, restrict(current, pending), statistic).schedule
+        except (PlanBroken, SpdlError):
+            hint = None
+        record = Replan(sim.now, reason, 0.0, "failed")
+        try:
+            planned = plan(model, statistic, self.options.replan_time, self.options.plan_seed, hint=hint)
+            justified = left_justify(model, planned.schedule, statistic)
+        except (PlanBroken, SpdlError) as failure:
+            record.status = f"failed: {failure}"
+            record.seconds = time.perf_counter() - started
+            episode.planning_seconds += record.seconds
+            episode.replans += 1
+            episode.trace.append(record)
+            return None
+        schedule = justified.schedule.model_copy(update={"time": snapshot.time, "method": "cpsat"})
+        record.seconds = time.perf_counter() - started
+        record.status = planned.status
+        record.makespan = justified.makespan * sim.tick
+        if self.options.trace:
+            record.snapshot, record.model, record.schedule = snapshot, model, schedule
+        episode.trace.append(record)
+        episode.replans += 1
+        episode.planning_seconds += record.seconds
+        index = self.sim_index
+        untils = {index[p.job]: int(round(p.until / sim.tick)) for p in snapshot.in_progress}
+        return schedule, justified, untils
+
+
+# ------------------------------------------------------------------ runs
+@dataclass
+class PolicyResult:
+    """Every episode of one policy, and what a report needs."""
+
+    policy: str
+    episodes: list[Episode]
+    #: episodes that raised: (index, seed, error, traceback)
+    errors: list[tuple[int, int, str, str]]
+    seconds: float
+    plan_seconds: float = 0.0
+    plan_status: str | None = None
+    plan_makespan: float | None = None
+
+    @property
+    def makespans(self) -> list[float]:
+        return [e.makespan for e in self.episodes if e.makespan is not None]
+
+    def summary(self, seed: int = 0) -> dict[str, Any]:
+        out = summarize(self.makespans, seed)
+        n = len(self.episodes)
+        replans = [e.replans for e in self.episodes]
+        planning = sum(e.planning_seconds for e in self.episodes)
+        out.update({
+            "policy": self.policy,
+            "episodes": n + len(self.errors),
+            "completed": len(self.makespans),
+            "stuck": sum(e.stuck is not None for e in self.episodes),
+            "errors": len(self.errors),
+            "replans_per_episode": float(np.mean(replans)) if replans else 0.0,
+            "planning_seconds": planning + self.plan_seconds,
+            "seconds_per_replan": planning / sum(replans) if sum(replans) else None,
+            "deviations": sum(e.deviations for e in self.episodes),
+            "wall_seconds": self.seconds,
+            "episodes_per_second": (n + len(self.errors)) / self.seconds if self.seconds > 0 else None,
+        })
+        if self.plan_status is not None:
+            out["plan"] = {"status": self.plan_status, "makespan": self.plan_makespan, "seconds": self.plan_seconds}
+        return out
+
+
+def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, *,
+            options: ExecuteOptions | None = None, workers: int = 1, ray: str | None = None,
+            progress: Callable[[str, int], None] | None = None,
+            plans: dict[str, Schedule] | None = None) -> list[PolicyResult]:
+    """Run each policy for ``episodes`` episodes; episode ``i`` uses ``item_seed(seed, i)``.
+
+    ``plans`` may give the initial plan per duration statistic (else it is solved once here)."""
+    options = options or ExecuteOptions()
+    for name in policies:
+        if name not in POLICIES:
+            raise ValueError(f"unknown policy `{name}`; use {', '.join(POLICIES)}")
+    parse_threshold(options.threshold)
+    items = [(i, executor.item_seed(seed, i)) for i in range(episodes)]
+    cache = dict(plans or {})
+    statuses: dict[str, tuple[str, float]] = {}
+    out = []
+    for name in policies:
+        context = Context(model, name, seed, options)
+        result_plan: tuple[str | None, float] = (None, 0.0)
+        if name in PLANNED:
+            if options.duration not in cache:
+                schedule, status, seconds = initial_plan(model, options)
+                cache[options.duration] = schedule
+                statuses[options.duration] = (status, seconds)
+            context.plan = cache[options.duration]
+            result_plan = statuses.get(options.duration, ("given", 0.0))
+        started = time.perf_counter()
+        outcomes = executor.run(make_worker, context, items, workers=workers, ray=ray,
+                                progress=(lambda k, name=name: progress(name, k)) if progress else None)
+        seconds = time.perf_counter() - started
+        done = [o.value for o in outcomes if o.ok]
+        errors = [(o.index, items[o.index][1], o.error or "", o.traceback or "") for o in outcomes if not o.ok]
+        result = PolicyResult(name, done, errors, seconds)
+        if name in PLANNED:
+            result.plan_status, result.plan_seconds = result_plan
+            result.plan_makespan = context.plan.makespan if context.plan is not None else None
+        out.append(result)
+    return out

@@ -1,0 +1,197 @@
+"""Plans for execution: following a schedule on the simulator, its left-justified times, and CP-SAT
+solves that give the same answer on every machine.
+
+* :class:`PlanFollower` — a schedule's plans and robots, each robot's jobs in the schedule's order,
+  committed *lazily* under the simulator's ``commit="early"``: a job is committed when it is the next
+  job of each of its robots, it is visible (its predecessors are assigned) and at least one of its
+  robots is free. Robots still busy set off when their current job ends, exactly as if the job had
+  been committed at once (CP-SAT's semantics; a deterministic replay ends where CP-SAT said), but
+  little is committed ahead, so a replan can still move most jobs.
+* :func:`left_justify` — the plan run on a deterministic simulator of the model: every job's planned
+  start and end in ticks (a CP-SAT schedule may leave slack; executed, it would end "early" and look
+  like a deviation), and a :class:`Schedule` that verifies (the warm start of the next replan).
+* :func:`plan` — CP-SAT on one criterion (the makespan) with one worker and a *deterministic* time
+  limit (``max_deterministic_time``), warm-started from a hint: the same model, hint and seed give
+  the same schedule whatever the machine's load, so results do not depend on the executor. Wall
+  time is capped as a safeguard (at ``WALL_FACTOR`` times the budget plus a second).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from spdl import ir
+from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
+from spdl.scheduling.verify import verify
+from spdl.semantics.simulator import Simulator
+
+#: the wall-time cap of a solve, as a multiple of its deterministic budget (plus one second)
+WALL_FACTOR = 4.0
+
+
+class PlanFollower:
+    """Follow ``schedule`` on a simulator whose jobs carry its job names (see the module docstring)."""
+
+    def __init__(self, sim: Simulator, schedule: Schedule):
+        self.sim = sim
+        self.schedule = schedule
+        index = {spec.name: spec.index for spec in sim.jobs}
+        self.option: dict[int, int] = {}
+        starts: dict[int, float] = {}
+        sequences: dict[int, list[tuple[float, float, int]]] = {}
+        names = [r.name for r in sim.robots]
+        for entry in schedule.jobs:
+            j = index.get(entry.job)
+            if j is None or sim.assigned[j] is not None:
+                continue
+            spec = sim.jobs[j]
+            for k, o in enumerate(spec.options):
+                plan = spec.plans[o.plan]
+                if plan.name != entry.plan:
+                    continue
+                keys = operation_keys([op.operation for op in plan.operations])
+                if all(entry.robots.get(key) == names[r] for key, r in zip(keys, o.robots, strict=True)):
+                    self.option[j] = k
+                    starts[j] = entry.start
+                    for r in o.robots:
+                        sequences.setdefault(r, []).append((entry.start, entry.end, j))
+                    break
+        self.order = sorted(self.option, key=lambda j: (starts[j], j))
+        self.sequences = {r: [j for _, _, j in sorted(seq)] for r, seq in sequences.items()}
+        self.pointer = dict.fromkeys(self.sequences, 0)
+        #: jobs of the schedule this simulator's jobs could not follow (another model's, or beyond the options)
+        self.unmatched = len(schedule.jobs) - len(self.option)
+
+    def choose(self) -> tuple[int, int] | None:
+        """The next job to commit now and its option index, or ``None`` (wait for the next event)."""
+        sim = self.sim
+        assigned = sim.assigned
+        for r, seq in self.sequences.items():
+            p = self.pointer[r]
+            while p < len(seq) and assigned[seq[p]] is not None:
+                p += 1
+            self.pointer[r] = p
+        visible = set(sim.visible)
+        now = sim.now
+        for j in self.order:
+            if assigned[j] is not None or j not in visible:
+                continue
+            k = self.option[j]
+            o = sim.jobs[j].options[k]
+            if not all(self.pointer[r] < len(self.sequences[r]) and self.sequences[r][self.pointer[r]] == j
+                       for r in o.robots):
+                continue
+            if not any(sim.free_at[r] <= now for r in o.robots):
+                continue  # lazily: when the first of its robots is free (the others set off when they are)
+            if sim.startable(j, o):
+                return j, k
+        return None
+
+
+class PlanBroken(RuntimeError):
+    """A plan that cannot be followed to the end on a deterministic simulator (a bug, or another model's plan)."""
+
+
+@dataclass
+class Justified:
+    """A plan run on the deterministic simulator: planned ticks per job name, and the schedule."""
+
+    start: dict[str, int]
+    end: dict[str, int]
+    schedule: Schedule
+    makespan: int
+
+
+def left_justify(model: ir.Model, schedule: Schedule, statistic: str = "mean", travel: bool = True) -> Justified:
+    """``schedule`` followed on a deterministic simulator of ``model`` (the statistic's durations)."""
+    sim = Simulator(model, statistic, travel, commit="early")
+    sim.load(sim.job_specs(model, {}), max(1, len(sim.instance.jobs)), np.random.default_rng(0))
+    follower = PlanFollower(sim, schedule)
+    while not sim.finished:
+        choice = follower.choose()
+        if choice is not None:
+            sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
+            continue
+        nxt = sim.next_event()
+        if nxt is None:
+            raise PlanBroken(f"the plan cannot be followed: {sim.deadlock_reason()}")
+        sim.advance_to(nxt)
+    out = sim.schedule("replay").model_copy(update={"status": "heuristic", "duration": statistic,
+                                                      "time": schedule.time})
+    start = {sim.jobs[a.job].name: a.start for a in sim.log}
+    end = {sim.jobs[a.job].name: a.end for a in sim.log}
+    return Justified(start, end, out, sim.makespan())
+
+
+def restrict(schedule: Schedule, jobs: set[str]) -> Schedule:
+    """The entries of ``schedule`` for ``jobs`` only (the rest of a plan)."""
+    return schedule.model_copy(update={"jobs": [e for e in schedule.jobs if e.job in jobs]})
+
+
+@dataclass
+class Planned:
+    schedule: Schedule
+    seconds: float
+    #: "optimal", "feasible", or "hint" (CP-SAT found nothing better within its budget)
+    status: str
+
+
+def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: int = 0,
+         hint: Schedule | None = None) -> Planned:
+    """A makespan-minimal schedule of ``model`` (CP-SAT, deterministic: see the module docstring),
+    from ``hint`` when it verifies, else from the ECT list schedule; never worse than the warm start."""
+    from ortools.sat.python import cp_model
+
+    from spdl.backends import cpsat
+
+    started = time.perf_counter()
+    options = cpsat.Options(time_limit=WALL_FACTOR * budget + 1.0, workers=1, seed=seed, duration=statistic,
+                            objective=["makespan"], improve_seconds=0.0, hint=hint)
+    compiled = cpsat.compile_model(model, options)
+    warm = compiled.warm if compiled.warm is not None and not verify(model, compiled.warm) else None
+    if not compiled.jobs:
+        empty = Schedule(status="optimal", objective=0.0, makespan=0.0, tick=compiled.timing.tick, method="cpsat",
+                         duration=statistic, time=0.0)
+        return Planned(empty, time.perf_counter() - started, "optimal")
+    compiled.cp.minimize(compiled.makespan)
+    solver = cp_model.CpSolver()
+    solver.parameters.num_workers = 1
+    solver.parameters.random_seed = seed
+    solver.parameters.max_deterministic_time = budget
+    solver.parameters.max_time_in_seconds = WALL_FACTOR * budget + 1.0
+    solver.parameters.cp_model_probing_level = 0
+    code = solver.solve(compiled.cp)
+    if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+        schedule = _read(compiled, solver, statistic)
+        if warm is None or schedule.makespan <= warm.makespan:  # type: ignore[operator]
+            status = "optimal" if code == cp_model.OPTIMAL else "feasible"
+            return Planned(schedule, time.perf_counter() - started, status)
+    if warm is None:
+        from spdl.diagnostics import Diagnostic, SpdlError
+
+        raise SpdlError([Diagnostic("E605", f"no schedule found within the replanning budget ({budget:g} s, "
+                                            f"CP-SAT status {solver.status_name(code)})",
+                                    help="raise --replan-time")])
+    return Planned(warm.model_copy(update={"method": "cpsat"}), time.perf_counter() - started, "hint")
+
+
+def _read(c, solver, statistic: str) -> Schedule:
+    """The solution as a schedule (every job's plan, robots, start and end)."""
+    timing = c.timing
+    entries = []
+    for job in c.jobs:
+        chosen = next(p for p in job.plans if solver.boolean_value(c.plan_var[(job.name, p.name)]))
+        keys = operation_keys([op.operation for op in chosen.operations])
+        robots = {}
+        for k, key in enumerate(keys):
+            robots[key] = next(r for (jn, pn, kk, r), y in c.assign.items()
+                               if jn == job.name and pn == chosen.name and kk == k and solver.boolean_value(y))
+        entries.append(ScheduledJob(job=job.name, plan=chosen.name, start=timing.time(solver.value(c.start[job.name])),
+                                    end=timing.time(solver.value(c.end[job.name])), robots=robots))
+    entries.sort(key=lambda e: (e.start, e.job))
+    makespan = max((e.end for e in entries), default=0.0)
+    return Schedule(status="feasible", objective=makespan, makespan=makespan, tick=timing.tick, jobs=entries,
+                    method="cpsat", duration=statistic)

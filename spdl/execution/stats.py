@@ -1,0 +1,43 @@
+"""Summaries of a sample of makespans: mean and standard deviation, percentiles, 95 % intervals.
+
+The mean's interval is the normal one (``mean ± 1.96 s / sqrt(n)``); the percentiles' intervals are
+percentile bootstraps (``BOOTSTRAP`` resamples) from a generator seeded by the run's seed, so the same
+sample always gives the same intervals. The values are sorted first: the order in which episodes
+finished never matters.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+BOOTSTRAP = 2000
+Z95 = 1.959963984540054
+Z99 = 2.5758293035489004
+PERCENTILES = (50, 90, 99)
+
+
+def summarize(values: list[float], seed: int = 0) -> dict[str, Any]:
+    """``mean``, ``std``, ``min``, ``max``, ``mean_ci`` (95 %), ``mean_ci99``, ``pNN`` and ``pNN_ci`` (95 %)."""
+    a = np.sort(np.asarray(values, dtype=float))
+    n = len(a)
+    out: dict[str, Any] = {"n": n}
+    if not n:
+        out.update({"mean": None, "std": None, "min": None, "max": None, "mean_ci": None, "mean_ci99": None})
+        for q in PERCENTILES:
+            out[f"p{q}"] = out[f"p{q}_ci"] = None
+        return out
+    mean = float(a.mean())
+    std = float(a.std(ddof=1)) if n > 1 else 0.0
+    half, half99 = Z95 * std / math.sqrt(n), Z99 * std / math.sqrt(n)
+    out.update({"mean": mean, "std": std, "min": float(a[0]), "max": float(a[-1]),
+                "mean_ci": [mean - half, mean + half], "mean_ci99": [mean - half99, mean + half99]})
+    rng = np.random.default_rng(np.random.SeedSequence(entropy=int(seed) % 2**63, spawn_key=(7,)))
+    resampled = a[rng.integers(0, n, size=(BOOTSTRAP, n))] if n > 1 else a[None, :]
+    for q in PERCENTILES:
+        out[f"p{q}"] = float(np.percentile(a, q))
+        boot = np.percentile(resampled, q, axis=1)
+        out[f"p{q}_ci"] = [float(np.percentile(boot, 2.5)), float(np.percentile(boot, 97.5))]
+    return out
