@@ -181,6 +181,7 @@ def test_generated_models_schedules_pass_the_checker(model):
     assert schedule.makespan >= schedule.lower_bound - 1e-9
 
 
+@pytest.mark.slow
 def test_truss_solves_and_verifies():
     model = spdl.load(ROOT / "examples" / "truss.spd")
     schedule = solve(model, Options(time_limit=15, workers=2))

@@ -68,6 +68,7 @@ def test_there_are_examples_to_fuzz():
     assert len(EXAMPLES) >= 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", range(6))
 def test_api_only_raises_spdl_error(seed: int):
     rng = random.Random(seed)
@@ -88,6 +89,7 @@ def test_api_only_raises_spdl_error(seed: int):
         assert all(d.code in spdl.diagnostics.CODES for d in diagnostics)
 
 
+@pytest.mark.slow
 def test_cli_never_prints_a_traceback(tmp_path):
     cli = pytest.importorskip("spdl.cli")
     rng = random.Random(1234)

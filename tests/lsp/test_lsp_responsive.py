@@ -37,6 +37,7 @@ def big_model(pairs: int) -> str:
     return "\n".join(out) + "\n"
 
 
+@pytest.mark.slow
 def test_requests_answer_during_a_long_check_and_the_newest_version_wins(tmp_path):
     path = tmp_path / "big.spd"
     text = big_model(2858)
