@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TextIO
 
 from spdl.diagnostics import Diagnostic, SpdlError
+from spdl.lang.sources import read_source_file
 
 STDIN = "-"
 STDIN_NAME = "<stdin>"
@@ -53,14 +54,10 @@ def read_source(arg: str) -> Source:
         except OSError as error:
             return Source(arg, STDIN_NAME, None, [Diagnostic("E501", f"cannot read {STDIN_NAME}: {reason(error)}")])
         return _decode(arg, STDIN_NAME, data)
-    try:
-        with open(arg, "rb") as handle:
-            data = handle.read()
-    except FileNotFoundError:
-        return Source(arg, arg, None, [Diagnostic("E501", f"file not found: {arg}")])
-    except OSError as error:
-        return Source(arg, arg, None, [Diagnostic("E501", f"cannot read {arg}: {reason(error)}")])
-    return _decode(arg, arg, data)
+    try:  # regular files only (not /dev/zero, a FIFO), at most the source size limit
+        return Source(arg, arg, read_source_file(arg))
+    except SpdlError as refused:
+        return Source(arg, arg, None, refused.diagnostics)
 
 
 def _decode(arg: str, name: str, data: bytes | str) -> Source:

@@ -52,10 +52,17 @@ from pathlib import Path
 
 from spdl.diagnostics import Diagnostic, Span, SpdlError
 from spdl.lang.parser import RESERVED
+from spdl.lang.sources import read_source_file
 
 __all__ = ["Instance", "import_file", "import_fjsp", "import_jsp", "read_fjsp", "read_jsp", "to_spd"]
 
 CODE = "E801"
+#: the longest processing time read: a benchmark's times are small integers, and ten digits
+#: already overflow the integer backends' horizon (2^40 ticks) after a thousand operations
+MAX_TIME = 10**9
+#: machines and jobs one instance may declare (each becomes a robot or a line to read)
+MAX_MACHINES = 10_000
+MAX_JOBS = 1_000_000
 _NUMBER = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
 _INTEGER = re.compile(r"[+-]?\d+")
 _WRAPPER = re.compile(r"[+=*~_\-\s]*")
@@ -142,6 +149,8 @@ class _Reader:
     def integer(self, tok: _Tok, what: str, low: int | None = None, high: int | None = None) -> int:
         if not _INTEGER.fullmatch(tok.text):
             raise self.at(tok, f"expected an integer ({what}), found `{tok.text}`")
+        if len(tok.text) > 30:  # int() of a megabyte of digits is slow, and no count or time is that long
+            raise self.at(tok, f"{what} has {len(tok.text):,} digits; the limit is {high if high is not None else 'far lower'}")
         value = int(tok.text)
         if low is not None and value < low or high is not None and value > high:
             if high is None:
@@ -187,8 +196,8 @@ def _header(reader: _Reader, what: str, optional_third: bool) -> tuple[int, int]
         raise reader.at(tokens[allowed], f"the header line must be `{what}`, found {len(tokens)} numbers")
     if len(tokens) < 2:
         raise reader.after(line, f"the header line must be `{what}`: the number of machines is missing")
-    jobs = reader.integer(tokens[0], "the number of jobs", 1)
-    machines = reader.integer(tokens[1], "the number of machines", 1)
+    jobs = reader.integer(tokens[0], "the number of jobs", 1, MAX_JOBS)
+    machines = reader.integer(tokens[1], "the number of machines", 1, MAX_MACHINES)
     if len(tokens) == 3 and not _NUMBER.fullmatch(tokens[2].text):
         raise reader.at(tokens[2], f"expected a number (the average machines per operation), found `{tokens[2].text}`")
     return jobs, machines
@@ -217,7 +226,7 @@ def read_jsp(text: str, name: str = "jsp", filename: str | None = None) -> Insta
         operations = []
         for o in range(len(tokens) // 2):
             machine = reader.integer(tokens[2 * o], f"the machine of job {j}, operation {o + 1} (machines are 0 to {m - 1})", 0, m - 1)
-            time = reader.integer(tokens[2 * o + 1], f"the time of job {j}, operation {o + 1}", 0)
+            time = reader.integer(tokens[2 * o + 1], f"the time of job {j}, operation {o + 1}", 0, MAX_TIME)
             operations.append([(machine, time)])
         if len(tokens) < 2 * m:
             if len(tokens) % 2:
@@ -247,7 +256,7 @@ def read_fjsp(text: str, name: str = "fjsp", filename: str | None = None) -> Ins
                 machine = cursor.take(f"a machine of job {j}, operation {o} (machines are 1 to {m})", 1, m)
                 if any(machine == other for other, _ in alternatives):
                     raise reader.at(tok, f"machine {machine} is listed twice for job {j}, operation {o}")
-                alternatives.append((machine, cursor.take(f"the time of job {j}, operation {o} on machine {machine}", 0)))
+                alternatives.append((machine, cursor.take(f"the time of job {j}, operation {o} on machine {machine}", 0, MAX_TIME)))
             operations.append(alternatives)
         extra = cursor.peek()
         if extra is not None:
@@ -320,8 +329,9 @@ def import_fjsp(text: str, name: str, filename: str | None = None) -> str:
 
 
 def import_file(path: str | Path, name: str | None = None) -> str:
-    """Import a benchmark file: ``.fjs`` as a flexible job shop, anything else as a job shop."""
+    """Import a benchmark file: ``.fjs`` as a flexible job shop, anything else as a job shop.
+    Read like a source (regular files only, at most the source size limit; :class:`SpdlError` otherwise)."""
     p = Path(path)
-    text = p.read_text(encoding="utf-8")
+    text = read_source_file(p)
     importer = import_fjsp if p.suffix.lower() == ".fjs" else import_jsp
     return importer(text, name or p.stem, str(path))
