@@ -35,9 +35,9 @@ def __getattr__(name: str):
 
         return getattr(module, "build" if name == "build_mdp" else name)
     if name in ("Solution", "solve_mdp"):
-        import spdl.mdp.solve as module
+        import spdl.mdp.solve as solve_module
 
-        return getattr(module, "solve" if name == "solve_mdp" else name)
+        return getattr(solve_module, "solve" if name == "solve_mdp" else name)
     if name == "MdpPolicy":
         from spdl.mdp.policy import MdpPolicy
 

@@ -23,7 +23,9 @@ import itertools
 import math
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -33,6 +35,9 @@ from spdl.mdp import discretise as disc
 from spdl.mdp.kernels import DONE as JOB_DONE
 from spdl.mdp.kernels import FIN, Component, Kernel
 from spdl.semantics.instance import Instance
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
 
 WAIT = 0
 DONE = 1
@@ -44,6 +49,11 @@ MAX_STATES = 2_000_000
 MAX_ASSIGNMENTS = 5000
 
 COMMIT, ADVANCE, FINISHED = "commit", "advance", "done"
+
+#: one choice of a state: ``(label, cost, [(probability, successor), ...])``
+Choice = tuple[tuple, float, list[tuple[float, tuple]]]
+#: what a job's status becomes after an advance: a status id, or ``("done", robots, plan)``
+_Outcome = int | tuple[str, tuple[int, ...], int]
 
 
 class MdpError(Exception):
@@ -184,7 +194,7 @@ class Problem:
         self._kernels: dict = {}
         self._op_pmfs: dict = {}
         self._run_next: dict = {}  # (job, running status) -> ticks to its next event
-        self._run_advance: dict = {}  # (job, running status, ticks) -> outcomes
+        self._run_advance: dict[tuple[int, int, int], list[tuple[float, _Outcome]]] = {}  # (job, running status, ticks) -> outcomes
         self.cyclic = False
 
     # ---------------------------------------------------------------- helpers
@@ -226,6 +236,7 @@ class Problem:
         hit = self._op_pmfs.get(key)
         if hit is None:
             ability = self.robot_objs[robot].ability(operation)
+            assert ability is not None  # only robots with the ability are eligible
             tail = self.options.tail
             attempt = disc.pmf(ability.duration, self.tick, tail)
             if ability.minor is not None and ability.minor.probability > 0:
@@ -308,7 +319,7 @@ class Problem:
             return DONE_STATE
         return (clock, *js, *rs)
 
-    def choices(self, state: tuple) -> list[tuple[tuple, float, list[tuple[float, tuple]]]]:
+    def choices(self, state: tuple) -> list[Choice]:
         """``[(label, cost, [(probability, successor), ...]), ...]`` of ``state``."""
         if state == DONE_STATE:
             return [((FINISHED,), 0.0, [(1.0, DONE_STATE)])]
@@ -346,8 +357,8 @@ class Problem:
                     count += 1
         return count
 
-    def _early_commits(self, clock: int, js: list, rs: list) -> list:
-        out = []
+    def _early_commits(self, clock: int, js: list, rs: list) -> list[Choice]:
+        out: list[Choice] = []
         table, rtable = self.job_table, self.robot_table
         idle = [(ri, rtable[s]) for ri, s in enumerate(rs) if rtable[s][0] == "I"]
         if not idle:
@@ -355,6 +366,7 @@ class Problem:
         for j, st in enumerate(js):
             if st == DONE:
                 continue
+            plans: Sequence[int]
             if st == WAIT:
                 plans = range(len(self.plans[j]))
                 current = None
@@ -401,8 +413,8 @@ class Problem:
                         out.append(((COMMIT, j, p, ((k, ri),)), 0.0, [(1.0, succ)]))
         return out
 
-    def _ready_commits(self, clock: int, js: list, rs: list) -> list:
-        out = []
+    def _ready_commits(self, clock: int, js: list, rs: list) -> list[Choice]:
+        out: list[Choice] = []
         rtable = self.robot_table
         idle = {ri: rtable[s] for ri, s in enumerate(rs) if rtable[s][0] == "I"}
         if not idle:
@@ -483,7 +495,7 @@ class Problem:
             k = 1
         table = self.job_table
         clock2 = min(clock + k, self.clock_cap)
-        per_job: list[list[tuple[float, object]]] = []
+        per_job: list[list[tuple[float, _Outcome]]] = []
         for j, st in enumerate(js):
             if st < 2:
                 per_job.append([(1.0, st)])
@@ -606,8 +618,8 @@ def estimate(problem: Problem) -> Estimate:
     n_r = len(problem.robots)
     early = problem.options.commit == "early"
     forming_w, running_w = [], []  # per job: weight by robots used
-    elapsed_max = (0.0, None)
-    travel_max = (0, None)
+    elapsed_max: tuple[float, str | None] = (0.0, None)
+    travel_max: tuple[int, str | None] = (0, None)
     for j, name in enumerate(problem.jobs):
         forming = np.zeros(n_r + 1)
         running = np.zeros(n_r + 1)
@@ -663,13 +675,13 @@ def estimate(problem: Problem) -> Estimate:
         loc_counts.append(count)
         robots *= count + 1  # + busy
     clock = problem.clock_cap + 1
-    total = combos * robots * clock + 1
+    n_states = combos * robots * clock + 1
     contributors = []
     if problem.jobs:
-        sizes = [float(f.sum() + r.sum() + 2) for f, r in zip(forming_w, running_w, strict=True)]
-        biggest = max(range(len(sizes)), key=lambda i: sizes[i])
+        statuses = [float(f.sum() + r.sum() + 2) for f, r in zip(forming_w, running_w, strict=True)]
+        biggest = max(range(len(statuses)), key=lambda i: statuses[i])
         contributors.append((f"job statuses: up to {_num(combos)} combinations over {len(problem.jobs)} pending jobs "
-                             f"({how}; `{problem.jobs[biggest]}` alone has {_num(sizes[biggest])} statuses)", combos))
+                             f"({how}; `{problem.jobs[biggest]}` alone has {_num(statuses[biggest])} statuses)", combos))
     if elapsed_max[1] is not None:
         contributors.append((f"elapsed ticks of `{elapsed_max[1]}` up to {_num(elapsed_max[0])}", elapsed_max[0]))
     if travel_max[0] > 0 and early:
@@ -680,7 +692,7 @@ def estimate(problem: Problem) -> Estimate:
     if clock > 1:
         contributors.append((f"clock: {clock} ticks before the last release", float(clock)))
     contributors.sort(key=lambda c: -c[1])
-    return Estimate(total, contributors)
+    return Estimate(n_states, contributors)
 
 
 def _job_combinations(problem: Problem, forming_w: list, running_w: list, n_robots: int,
@@ -789,7 +801,7 @@ class Mdp:
 
     problem: Problem
     states: list[tuple]
-    matrix: object  # scipy.sparse.csr_matrix
+    matrix: sp.csr_matrix
     row_groups: np.ndarray
     costs: np.ndarray
     choice_labels: list[tuple]

@@ -253,7 +253,7 @@ def arrays(mdp: Mdp, solution=None) -> dict[str, Any]:
     return out
 
 
-def write_npz(mdp: Mdp, path: str | os.PathLike | IO[bytes], solution=None) -> None:
+def write_npz(mdp: Mdp, path: str | os.PathLike | IO[bytes] | io.RawIOBase | io.BufferedIOBase, solution=None) -> None:
     np.savez_compressed(path, **arrays(mdp, solution))
 
 

@@ -47,6 +47,7 @@ from __future__ import annotations
 import itertools
 from collections import OrderedDict
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -186,6 +187,7 @@ def _rounded_law(ability: ir.Ability, tick: float) -> tuple[list[int], list[floa
         if delay is None:
             attempt[max(0.0, v)] = attempt.get(max(0.0, v), 0.0) + q
             continue
+        assert minor is not None  # a delay table comes from a minor failure
         m = float(minor.probability)
         attempt[max(0.0, v)] = attempt.get(max(0.0, v), 0.0) + q * (1.0 - m)
         for w, r in delay:
@@ -263,7 +265,7 @@ def describe(env) -> dict:
     now = sim.now
     names = [spec.name for spec in sim.jobs]
     arrivals = None
-    jobs = {}
+    jobs: dict[str, dict[str, Any]] = {}
     for spec in sim.jobs:
         j = spec.index
         a = sim.assigned[j]
@@ -413,7 +415,7 @@ class EnvBridge:
     job_map: list[int] = field(default_factory=list)
     robot_map: list[int] = field(default_factory=list)
     #: per env job: (plan, env robots) -> option index
-    option_index: list[dict] = field(default_factory=list)
+    option_index: list[dict[tuple[int, tuple[int, ...]], int]] = field(default_factory=list)
 
     @property
     def value(self) -> float:
@@ -496,21 +498,21 @@ def bridge_for(env, policy: MdpPolicy | None = None, options: MdpOptions | None 
                               f"than once: the env keeps any robot but the reserved one from `{op}` there (and "
                               "deadlocks), the MDP does not")
     # the options: the env's and the MDP's assignments must be the same sets, and all offered
-    option_index = [dict() for _ in specs]
+    option_index: list[dict[tuple[int, tuple[int, ...]], int]] = [{} for _ in specs]
     for j, spec_index in enumerate(job_map):
         spec = specs[spec_index]
         theirs = {}
         for k, o in enumerate(spec.options):
             theirs[(o.plan, o.robots)] = k
-        mine = set()
+        ours = set()
         for plan, slots in enumerate(p.eligible[j]):
             if not all(slots):
                 continue
             for combo in _products(slots):
-                mine.add((plan, tuple(robot_map[r] for r in combo)))
-        if mine != set(theirs):
-            extra = sorted(mine - set(theirs))[:3]
-            missing = sorted(set(theirs) - mine)[:3]
+                ours.add((plan, tuple(robot_map[r] for r in combo)))
+        if ours != set(theirs):
+            extra = sorted(ours - set(theirs))[:3]
+            missing = sorted(set(theirs) - ours)[:3]
             raise BridgeError(f"job `{spec.name}`: the env's options and the MDP's assignments differ "
                               f"(only in the MDP: {extra}; only in the env: {missing})")
         option_index[spec_index] = theirs
@@ -600,9 +602,9 @@ class MdpEnvPolicy(Policy):
     def __call__(self, env) -> int:
         env = env.unwrapped
         sim = env.sim
-        if self.bridge is None or sim.jobs is not self._jobs or getattr(sim, "log", None) is not self._log:
-            self._resolve(env)
         bridge = self.bridge
+        if bridge is None or sim.jobs is not self._jobs or getattr(sim, "log", None) is not self._log:
+            bridge = self._resolve(env)
         acting = bridge.acting
         description = describe(env)
         try:

@@ -42,6 +42,8 @@ class _Job:
     end: int = 0
     #: per operation: (attempt start tick, attempt end tick, finished) — for restart loops
     ops: list = field(default_factory=list)
+    #: restarts observed (a cyclic kernel): the state shows per-operation progress
+    observed: bool = False
 
 
 @dataclass
@@ -82,6 +84,7 @@ class Simulator:
         key = (robot, op)
         if key not in self._pmfs:
             ability = self.p.robot_objs[robot].ability(op)
+            assert ability is not None  # only robots with the ability are eligible
             base = disc.pmf(ability.duration, self.p.tick, self.p.options.tail)
             delay = None
             if ability.minor is not None and ability.minor.probability > 0:
@@ -237,16 +240,16 @@ class Simulator:
             else:
                 kern = p.kernel(j, job.plan, tuple(job.slots))
                 if not kern.cyclic:  # one component: the whole job's duration
-                    progress = (t - job.start,)
+                    progress: tuple[int, ...] = (t - job.start,)
                 else:
-                    progress = []
+                    steps: list[int] = []
                     for attempts in job.ops:
                         current = next((a for a in attempts if a[1] > t), None)
                         if current is None:
-                            progress.append(FIN)
+                            steps.append(FIN)
                         else:
-                            progress.append(t - current[0])
-                    progress = tuple(progress)
+                            steps.append(t - current[0])
+                    progress = tuple(steps)
                 js.append(p.job_id(("R", job.plan, tuple(job.slots), progress)))
         rs = []
         for entry in robots:
