@@ -146,12 +146,17 @@ class _Reader:
         self.index += 1
         return self.lines[self.index - 1]
 
-    def integer(self, tok: _Tok, what: str, low: int | None = None, high: int | None = None) -> int:
+    def integer(self, tok: _Tok, what: str, low: int | None = None, high: int | None = None,
+                cap: int | None = None) -> int:
+        """An integer token in ``low..high``; ``cap`` is a sanity limit said as such (no benchmark is near it)."""
         if not _INTEGER.fullmatch(tok.text):
             raise self.at(tok, f"expected an integer ({what}), found `{tok.text}`")
+        limit = cap if cap is not None else high
         if len(tok.text) > 30:  # int() of a megabyte of digits is slow, and no count or time is that long
-            raise self.at(tok, f"{what} has {len(tok.text):,} digits; the limit is {high if high is not None else 'far lower'}")
+            raise self.at(tok, f"{what} has {len(tok.text):,} digits; " + (f"the limit is {limit:,}" if limit else "far too many"))
         value = int(tok.text)
+        if cap is not None and value > cap:
+            raise self.at(tok, f"{what} is {value:.3g}, far beyond any benchmark; the limit is {cap:,}")
         if low is not None and value < low or high is not None and value > high:
             if high is None:
                 bound = f"at least {low}"
@@ -180,12 +185,12 @@ class _Cursor:
         tokens = self.line[1]
         return tokens[self.position] if self.position < len(tokens) else None
 
-    def take(self, description: str, low: int | None = None, high: int | None = None) -> int:
+    def take(self, description: str, low: int | None = None, high: int | None = None, cap: int | None = None) -> int:
         tok = self.peek()
         if tok is None:
             raise self.reader.after(self.line, f"{self.early}: missing {description}")
         self.position += 1
-        return self.reader.integer(tok, description, low, high)
+        return self.reader.integer(tok, description, low, high, cap)
 
 
 def _header(reader: _Reader, what: str, optional_third: bool) -> tuple[int, int]:
@@ -196,8 +201,8 @@ def _header(reader: _Reader, what: str, optional_third: bool) -> tuple[int, int]
         raise reader.at(tokens[allowed], f"the header line must be `{what}`, found {len(tokens)} numbers")
     if len(tokens) < 2:
         raise reader.after(line, f"the header line must be `{what}`: the number of machines is missing")
-    jobs = reader.integer(tokens[0], "the number of jobs", 1, MAX_JOBS)
-    machines = reader.integer(tokens[1], "the number of machines", 1, MAX_MACHINES)
+    jobs = reader.integer(tokens[0], "the number of jobs", 1, cap=MAX_JOBS)
+    machines = reader.integer(tokens[1], "the number of machines", 1, cap=MAX_MACHINES)
     if len(tokens) == 3 and not _NUMBER.fullmatch(tokens[2].text):
         raise reader.at(tokens[2], f"expected a number (the average machines per operation), found `{tokens[2].text}`")
     return jobs, machines
@@ -226,7 +231,7 @@ def read_jsp(text: str, name: str = "jsp", filename: str | None = None) -> Insta
         operations = []
         for o in range(len(tokens) // 2):
             machine = reader.integer(tokens[2 * o], f"the machine of job {j}, operation {o + 1} (machines are 0 to {m - 1})", 0, m - 1)
-            time = reader.integer(tokens[2 * o + 1], f"the time of job {j}, operation {o + 1}", 0, MAX_TIME)
+            time = reader.integer(tokens[2 * o + 1], f"the time of job {j}, operation {o + 1}", 0, cap=MAX_TIME)
             operations.append([(machine, time)])
         if len(tokens) < 2 * m:
             if len(tokens) % 2:
@@ -256,7 +261,7 @@ def read_fjsp(text: str, name: str = "fjsp", filename: str | None = None) -> Ins
                 machine = cursor.take(f"a machine of job {j}, operation {o} (machines are 1 to {m})", 1, m)
                 if any(machine == other for other, _ in alternatives):
                     raise reader.at(tok, f"machine {machine} is listed twice for job {j}, operation {o}")
-                alternatives.append((machine, cursor.take(f"the time of job {j}, operation {o} on machine {machine}", 0, MAX_TIME)))
+                alternatives.append((machine, cursor.take(f"the time of job {j}, operation {o} on machine {machine}", 0, cap=MAX_TIME)))
             operations.append(alternatives)
         extra = cursor.peek()
         if extra is not None:
