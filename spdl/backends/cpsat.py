@@ -23,6 +23,7 @@ Encoding (docs/backends/cpsat.md has the full account):
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -33,6 +34,7 @@ from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.scheduling.dispatch import DispatchError, dispatch
 from spdl.scheduling.improve import improve
+from spdl.scheduling.routes import improve_routes
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
 from spdl.scheduling.verify import verify
 from spdl.semantics.instance import Instance
@@ -452,15 +454,6 @@ def _hint(c: Compiled, warm: Schedule) -> None:
         cp.add_hint(info["idle"], not sequence)
 
 
-class _Progress(cp_model.CpSolverSolutionCallback):
-    def __init__(self, report: Callable[[float, float], None], scale: float):
-        super().__init__()
-        self.report, self.scale, self.started = report, scale, time.perf_counter()
-
-    def on_solution_callback(self) -> None:
-        self.report(time.perf_counter() - self.started, self.objective_value * self.scale)
-
-
 _STATUS = {
     cp_model.OPTIMAL: "optimal",
     cp_model.FEASIBLE: "feasible",
@@ -474,33 +467,137 @@ def _scale(criterion: str, tick: float) -> float:
     return tick / WEIGHT_SCALE if criterion == "weighted_completion" else tick
 
 
+@dataclass
+class Progress:
+    """One event of a solve: seconds since it started, the best objective and bound so far (model
+    units; ``None`` when unknown), and the phase (``compile``, ``routes``, ``cpsat``, ``stage N``, ``done``)."""
+
+    elapsed: float
+    objective: float | None
+    bound: float | None
+    phase: str
+
+    @property
+    def gap(self) -> float | None:
+        if self.objective is None or self.bound is None or self.objective == 0:
+            return None
+        return max(0.0, (self.objective - self.bound) / abs(self.objective))
+
+
+class _Tracker:
+    """Best, bound, phase and time to best of one solve; reports to ``on_progress`` and ``on_solution``."""
+
+    def __init__(self, options: Options, budget: Budget):
+        self.options, self.budget = options, budget
+        self.best: float | None = None
+        self.bound: float | None = None
+        self.best_at: float | None = None
+        self.phase = "compile"
+        self.lock = threading.Lock()
+
+    def _emit(self) -> None:
+        if self.options.on_progress is not None:
+            self.options.on_progress(Progress(self.budget.elapsed(), self.best, self.bound, self.phase))
+
+    def enter(self, phase: str) -> None:
+        with self.lock:
+            self.phase = phase
+            self._emit()
+
+    def solution(self, value: float) -> None:
+        with self.lock:
+            if self.best is not None and value >= self.best - 1e-9:
+                return
+            self.best, self.best_at = value, self.budget.elapsed()
+            if self.options.on_solution is not None:
+                self.options.on_solution(self.best_at, value)
+            self._emit()
+
+    def bounded(self, value: float | None) -> None:
+        with self.lock:
+            if value is None or (self.bound is not None and value <= self.bound + 1e-9):
+                return
+            self.bound = value if self.best is None else min(value, self.best)
+            self._emit()
+
+
+class _Callback(cp_model.CpSolverSolutionCallback):
+    def __init__(self, tracker: _Tracker, scale: float):
+        super().__init__()
+        self.tracker, self.scale = tracker, scale
+
+    def on_solution_callback(self) -> None:
+        self.tracker.solution(self.objective_value * self.scale)
+        self.tracker.bounded(self.best_objective_bound * self.scale)
+
+
+def _reserve(budget: Budget, jobs: int) -> float:
+    """Seconds kept back at the end of a solve for reading, checking and writing the schedule."""
+    return min(0.25 * budget.seconds, 0.05 + 0.02 * budget.seconds + 2e-4 * jobs)
+
+
+def _solver(options: Options, seconds: float, workers: int | None = None) -> cp_model.CpSolver:
+    solver = cp_model.CpSolver()
+    solver.parameters.num_workers = workers or options.workers
+    solver.parameters.random_seed = options.seed
+    solver.parameters.cp_model_probing_level = 0  # probing costs seconds on circuits and rarely pays here
+    solver.parameters.max_time_in_seconds = max(0.01, seconds)
+    return solver
+
+
 def solve(model: ir.Model, options: Options | None = None) -> Schedule:
     """Solve ``model`` to a schedule; an infeasible model raises :class:`SpdlError` explaining why.
 
-    ``options.time_limit`` bounds everything (one :class:`Budget`: compiling, the warm start, every
-    objective stage, ``explain``). The schedule's ``objective`` is the first criterion's value *of the
-    schedule returned* and ``makespan`` its last end, so for a makespan objective they are equal."""
+    ``options.time_limit`` bounds everything (one :class:`Budget`: compiling, the warm start, the search,
+    every objective stage, ``explain``). Models where robots travel (per-robot circuits) run the routes
+    search (:mod:`spdl.scheduling.routes`) in this thread while CP-SAT works on the full model with the
+    other workers; models without (job shops) go straight to CP-SAT with the dispatcher's hint. Above
+    :data:`LEAN_ABOVE` jobs with travel no CP-SAT model is built. The schedule's ``objective`` is the
+    first criterion's value *of the schedule returned* and ``makespan`` its last end."""
     options = options or Options()
     budget = Budget(options.time_limit)
+    tracker = _Tracker(options, budget)
+    tracker.enter("compile")
     instance = Instance(model, options.duration)
-    c = compile_model(model, options, budget=budget, instance=instance)
     criteria = list(options.objective or model.objective)
+    if _lean(instance, options, criteria):
+        return _solve_lean(model, instance, options, budget, tracker, criteria)
+    c = compile_model(model, options, budget=budget, instance=instance)
+    compile_seconds = budget.elapsed()
     if not c.jobs:
-        return Schedule(status="optimal", objective=0.0, makespan=0.0, lower_bound=0.0, tick=c.timing.tick,
-                        method="cpsat", duration=options.duration)
-    solver = cp_model.CpSolver()
-    solver.parameters.num_workers = options.workers
-    solver.parameters.random_seed = options.seed
-    solver.parameters.cp_model_probing_level = 0  # probing costs seconds on circuits and rarely pays here
+        return Schedule(status="optimal", objective=0.0, makespan=0.0, lower_bound=0.0, gap=0.0, tick=c.timing.tick,
+                        method="cpsat", duration=options.duration, compile_seconds=compile_seconds,
+                        solve_seconds=budget.elapsed(), best_seconds=0.0, stages={k: 0.0 for k in criteria})
+    warm_ok = c.warm is not None and not verify(model, c.warm)
+    if warm_ok:
+        tracker.solution(objective_value(model, c.warm, criteria[0], instance))  # type: ignore[arg-type]
+    reserve = _reserve(budget, len(c.jobs))
+    routed: Schedule | None = None
+    routing = bool(c.arcs) and warm_ok and len(c.jobs) >= 4
     status = None
     lower_bound = None
     solution: dict | None = None
-    for stage, criterion in enumerate(criteria):
+    first = 0
+    if routing and len(criteria) == 1 and options.workers > 1:
+        # the routes search here, CP-SAT on the full model in a thread (its workers release the GIL)
+        routed, code, solution, lower_bound = _race(model, c, instance, options, budget, tracker, criteria[0], reserve)
+        status = code
+        first = 1
+    elif routing:
+        tracker.enter("routes")
+        seconds = (0.6 if len(criteria) == 1 else 0.3) * max(0.0, budget.remaining() - reserve)
+        routed = improve_routes(model, c.warm, seconds, options.seed, instance=instance, criterion=criteria[0],  # type: ignore[arg-type]
+                                report=lambda _s, v: tracker.solution(v * instance.tick))
+        c.cp.clear_hints()
+        _hint(c, routed)
+    for stage in range(first, len(criteria)):
+        criterion = criteria[stage]
         expr = c.objectives[criterion]
         c.cp.minimize(expr)
-        solver.parameters.max_time_in_seconds = budget.stage(len(criteria) - stage)
-        callback = _Progress(options.on_solution, _scale(criterion, c.timing.tick)) if options.on_solution and stage == 0 else None
-        code = solver.solve(c.cp, callback) if callback else solver.solve(c.cp)
+        tracker.enter("cpsat" if len(criteria) == 1 else f"stage {stage + 1}: {criterion}")
+        seconds = max(0.0, budget.remaining() - reserve) / (len(criteria) - stage)
+        solver = _solver(options, seconds)
+        code = solver.solve(c.cp, _Callback(tracker, _scale(criterion, c.timing.tick)) if stage == 0 else None)
         if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             if stage == 0:
                 status = code
@@ -511,6 +608,7 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
         if stage == 0:
             status = code
             lower_bound = solver.best_objective_bound * _scale(criterion, c.timing.tick)
+            tracker.bounded(lower_bound)
         elif code != cp_model.OPTIMAL:
             status = cp_model.FEASIBLE if status == cp_model.OPTIMAL else status
         if stage < len(criteria) - 1:
@@ -520,20 +618,109 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
                 c.cp.add_hint(var, val)
     if status == cp_model.INFEASIBLE:
         raise explain(model, options, budget)
-    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE) and c.warm is not None and not verify(model, c.warm):
-        # out of time before CP-SAT reported anything: the valid warm start is the best schedule known
-        value = objective_value(model, c.warm, criteria[0], instance)
-        return c.warm.model_copy(update={"status": "feasible", "method": "cpsat", "lower_bound": None,
-                                         "objective": value})
-    if status not in (cp_model.OPTIMAL, cp_model.FEASIBLE) or solution is None:
+    schedule: Schedule | None = None
+    if status in (cp_model.OPTIMAL, cp_model.FEASIBLE) and solution is not None:
+        schedule = Schedule(status=_STATUS[status], makespan=solution["makespan"], tick=c.timing.tick,
+                            jobs=solution["jobs"], method="cpsat", duration=options.duration)
+    fallback = routed if routed is not None and not verify(model, routed) else (c.warm if warm_ok else None)
+    if fallback is not None and (schedule is None or (len(criteria) == 1 and objective_value(
+            model, fallback, criteria[0], instance) < objective_value(model, schedule, criteria[0], instance))):
+        # the routes search (or, out of time before CP-SAT reported anything, the warm start) is the best known
+        schedule = fallback.model_copy(update={"status": "feasible", "method": "cpsat"})
+        if status == cp_model.OPTIMAL:  # cannot happen (CP-SAT's optimum is at most any schedule), but be safe
+            lower_bound = None
+    if schedule is None:
         raise _error("E605", f"CP-SAT found no schedule within {options.time_limit:g} s (status {_STATUS.get(status, status)})",
                      help="raise --time-limit, or try --method ect for a quick schedule")
-    schedule = Schedule(status=_STATUS[status], makespan=solution["makespan"], lower_bound=lower_bound,
-                        tick=c.timing.tick, jobs=solution["jobs"], method="cpsat", duration=options.duration)
-    objective = objective_value(model, schedule, criteria[0], instance)
+    return _finish(model, schedule, instance, criteria, lower_bound, budget, tracker, compile_seconds)
+
+
+def _finish(model: ir.Model, schedule: Schedule, instance: Instance, criteria: list[str], lower_bound: float | None,
+            budget: Budget, tracker: _Tracker, compile_seconds: float) -> Schedule:
+    stages = {k: objective_value(model, schedule, k, instance) for k in dict.fromkeys(criteria)}
+    objective = stages[criteria[0]]
     if lower_bound is not None and lower_bound > objective:  # a bound read in a later stage's rounding
         lower_bound = objective
-    return schedule.model_copy(update={"objective": objective, "lower_bound": lower_bound})
+    tracker.solution(objective)
+    tracker.bounded(lower_bound)
+    gap = None
+    if lower_bound is not None and objective:
+        gap = max(0.0, (objective - lower_bound) / abs(objective))
+    elif lower_bound is not None:
+        gap = 0.0
+    status = schedule.status
+    if status == "feasible" and lower_bound is not None and gap == 0.0:
+        status = "optimal"
+    tracker.enter("done")
+    return schedule.model_copy(update={"objective": objective, "lower_bound": lower_bound, "gap": gap, "status": status,
+                                       "stages": stages, "compile_seconds": round(compile_seconds, 4),
+                                       "solve_seconds": round(budget.elapsed(), 4),
+                                       "best_seconds": round(tracker.best_at if tracker.best_at is not None else budget.elapsed(), 4)})
+
+
+def _lean(instance: Instance, options: Options, criteria: list[str]) -> bool:
+    """A model too large for the dense circuits, where robots travel: the routes search alone."""
+    if len(instance.jobs) <= LEAN_ABOVE or not options.warm_start or not instance.travel_on:
+        return False
+    return any(instance.robot_objs[i].speed is not None for i in instance.available)
+
+
+def _solve_lean(model: ir.Model, instance: Instance, options: Options, budget: Budget, tracker: _Tracker,
+                criteria: list[str]) -> Schedule:
+    """ECT (windowed above :data:`WINDOW_ABOVE` jobs), then ruin and recreate until the budget ends; no bound."""
+    for spec in instance.jobs:
+        if not spec.options:
+            raise _error("E604", f"job `{spec.name}` cannot be staffed with the robots available",
+                         model.span_of("job", spec.name), help="bring a robot back or add a plan")
+    warm, _ = _warm_start(model, instance, options, budget)
+    compile_seconds = budget.elapsed()
+    if warm is None:
+        raise _error("E605", "no schedule found: the dispatcher deadlocked on this model",
+                     help="try --method cpsat on a smaller model to have it explained")
+    tracker.solution(objective_value(model, warm, criteria[0], instance))
+    tracker.enter("routes")
+    seconds = max(0.0, budget.remaining() - _reserve(budget, len(instance.jobs)) - 1e-4 * len(instance.jobs))
+    scale = instance.tick
+    best = improve_routes(model, warm, seconds, options.seed, instance=instance, criterion=criteria[0],
+                          report=lambda _s, v: tracker.solution(v * scale))
+    if verify(model, best):
+        best = warm
+    schedule = best.model_copy(update={"status": "feasible", "method": "cpsat"})
+    return _finish(model, schedule, instance, criteria, None, budget, tracker, compile_seconds)
+
+
+def _race(model: ir.Model, c: Compiled, instance: Instance, options: Options, budget: Budget, tracker: _Tracker,
+          criterion: str, reserve: float):
+    """The routes search in this thread, CP-SAT (the other workers) in another, both until the budget ends
+    or CP-SAT proves optimality. ``(routes schedule, CP-SAT status, CP-SAT solution, bound)``."""
+    expr = c.objectives[criterion]
+    c.cp.minimize(expr)
+    scale = _scale(criterion, c.timing.tick)
+    seconds = max(0.0, budget.remaining() - reserve)
+    workers = max(1, options.workers - 1)
+    solver = _solver(options, seconds, workers)
+    proven = threading.Event()
+    out: dict = {}
+
+    def run_cpsat() -> None:
+        code = solver.solve(c.cp, _Callback(tracker, scale))
+        out["code"] = code
+        if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):
+            out["solution"] = _read(c, solver)
+            out["bound"] = solver.best_objective_bound * scale
+        if code in (cp_model.OPTIMAL, cp_model.INFEASIBLE, cp_model.MODEL_INVALID):
+            proven.set()
+
+    tracker.enter("routes + cpsat")
+    thread = threading.Thread(target=run_cpsat, name="spdl-cpsat", daemon=True)
+    thread.start()
+    routed = improve_routes(model, c.warm, seconds, options.seed, instance=instance, criterion=criterion,  # type: ignore[arg-type]
+                            report=lambda _s, v: tracker.solution(v * instance.tick), should_stop=proven.is_set)
+    solver.stop_search()
+    thread.join()
+    bound = out.get("bound")
+    tracker.bounded(bound)
+    return routed, out.get("code"), out.get("solution"), bound
 
 
 def objective_value(model: ir.Model, schedule: Schedule, criterion: str, instance: Instance) -> float:

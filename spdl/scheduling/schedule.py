@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import os
 import re
+from collections.abc import Mapping
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from spdl.diagnostics import SpdlError
@@ -77,8 +79,16 @@ class Schedule(BaseModel):
     method: str | None = Field(None, description="how it was made: `cpsat`, `greedy`, `ect`, `random` or a user's name")
     duration: str = Field("mean", description="the duration statistic used: `mean` or a percentile `pNN` "
                                               "such as `p90`", json_schema_extra={"pattern": f"^({DURATION.pattern})$"})
-    time: float = Field(0.0, description="the time the schedule starts from (a snapshot's time when replanning)",
-                        ge=0)
+    gap: float | None = Field(None, description="(objective - lower_bound) / objective, when both are known", ge=0)
+    stages: dict[str, float] | None = Field(None, description="the value of each criterion of the objective, in order "
+                                                              "(a lexicographic objective has several)")
+    solve_seconds: float | None = Field(None, description="wall-clock seconds of the solve, compiling included", ge=0)
+    best_seconds: float | None = Field(None, description="seconds into the solve when this schedule was found", ge=0)
+    compile_seconds: float | None = Field(None, description="seconds of the solve spent compiling (the instance, "
+                                                            "the warm start, the CP-SAT model)", ge=0)
+    snapshot_time: float = Field(0.0, validation_alias=AliasChoices("snapshot_time", "time"),
+                                 description="the time the schedule starts from: a snapshot's time when replanning "
+                                             "(0 otherwise; files written before it was named say `time`)", ge=0)
 
     @field_validator("tick")
     @classmethod
@@ -97,7 +107,7 @@ class Schedule(BaseModel):
     def _times_fit_the_tick(self) -> Schedule:
         """Every time must be a whole number of ticks a float holds exactly, or the checker's arithmetic breaks."""
         limit = MAX_TICKS * self.tick
-        times: list[tuple[tuple[int | str, ...], float]] = [(("time",), self.time)]
+        times: list[tuple[tuple[int | str, ...], float]] = [(("snapshot_time",), self.snapshot_time)]
         if self.makespan is not None:
             times.append((("makespan",), self.makespan))
         times += [(("jobs", i, "end"), job.end) for i, job in enumerate(self.jobs)]
@@ -107,11 +117,22 @@ class Schedule(BaseModel):
             raise inconsistent(problems)
         return self
 
+    @model_validator(mode="after")
+    def _gap_from_the_bound(self) -> Schedule:
+        if self.gap is None and self.objective is not None and self.lower_bound is not None and self.objective != 0:
+            self.gap = max(0.0, (self.objective - self.lower_bound) / abs(self.objective))
+        return self
+
     @property
-    def gap(self) -> float | None:
-        if self.objective is None or self.lower_bound is None or self.objective == 0:
-            return None
-        return max(0.0, (self.objective - self.lower_bound) / abs(self.objective))
+    def time(self) -> float:
+        """The snapshot's time (the old name of :attr:`snapshot_time`)."""
+        return self.snapshot_time
+
+    def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> Schedule:
+        """As pydantic's, also taking the old name ``time`` for :attr:`snapshot_time`."""
+        if update and "time" in update:
+            update = {("snapshot_time" if k == "time" else k): v for k, v in update.items()}
+        return super().model_copy(update=update, deep=deep)
 
     def by_job(self) -> dict[str, ScheduledJob]:
         return {j.job: j for j in self.jobs}
