@@ -123,6 +123,7 @@ class _Scan:
                 break
             pos = m.end()
             kind = m.lastgroup
+            assert kind is not None  # every alternative of the pattern is a named group
             if kind == "ws":
                 continue
             if kind in ("comment", "open_comment", "open_string"):
@@ -395,8 +396,8 @@ def _items(ctx: Context, analysis: Analysis | None, scan: _Scan, path: str, line
     if ctx.value:
         visible: dict[str, str] = {}
         if analysis is not None:
-            for name, key in analysis.index.scope_at(path, line, column).visible().items():
-                visible[name] = key[0]
+            for name, def_key in analysis.index.scope_at(path, line, column).visible().items():
+                visible[name] = def_key[0]
         for name, kind in scan.locals().items():
             visible.setdefault(name, kind)
         for name, kind in visible.items():

@@ -216,7 +216,7 @@ class _Render:
 
     def operation(self, o: ir.Operation) -> list[str]:
         out = []
-        able = [(r.name, r.ability(o.name)) for r in self.m.robots if r.ability(o.name) is not None]
+        able = [(r.name, a) for r in self.m.robots if (a := r.ability(o.name)) is not None]
         if able:
             rows = ["| robot | distribution | mean | failures |", "|---|---|---|---|"]
             rows += [f"| `{name}` | {self.dist(a.duration)} | {_n(a.duration.mean())} {self.t} | {self.failures(a)} |"
@@ -247,8 +247,9 @@ def _value_text(v) -> str | None:
     if isinstance(v, NameRef):
         return v.name
     if isinstance(v, ListV | TupleV):
-        inner = [_value_text(x) for x in v.items]
-        if any(x is None for x in inner):
+        texts = [_value_text(x) for x in v.items]
+        inner = [x for x in texts if x is not None]
+        if len(inner) != len(texts):
             return None
         return ("[" + ", ".join(inner) + "]") if isinstance(v, ListV) else ("(" + ", ".join(inner) + ")")
     return None
@@ -380,7 +381,7 @@ def _definition_hover(analysis: Analysis, key: tuple, defs: list[Definition], co
     if kind == "operation":
         obj = analysis.objects["operation"].get(first.name)
         parts = [_code(f"operation {first.name}")] + ([first.doc] if first.doc else [])
-        if obj is not None:
+        if isinstance(obj, ir.Operation):  # (the operations' table holds only operations)
             parts += render.operation(obj)
         return parts
     objects = analysis.objects.get(kind, {})

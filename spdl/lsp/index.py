@@ -325,10 +325,10 @@ class Index:
             self._use(s.b, POINT, scope)
             self._expr(s.value, VALUE, scope)
         elif isinstance(s, ast.State):
-            for item in s.items:
-                self._use(item.target, STATE_TARGET, scope)
-                self._key("state", item.attribute, item.attribute_span)
-                self._expr(item.value, POINT if item.attribute == "at" else VALUE, scope)
+            for state_item in s.items:
+                self._use(state_item.target, STATE_TARGET, scope)
+                self._key("state", state_item.attribute, state_item.attribute_span)
+                self._expr(state_item.value, POINT if state_item.attribute == "at" else VALUE, scope)
         elif isinstance(s, ast.For):
             if isinstance(s.iterable, ast.Range):
                 self._expr(s.iterable.start, VALUE, scope)
@@ -345,7 +345,7 @@ class Index:
             sp = s.span
             then_span = Span(sp.file, sp.line, sp.column, split.line, split.column) if split else sp
             self._stmts(s.then, self._child(scope, s, "then", then_span))
-            if s.otherwise:
+            if s.otherwise and split is not None:  # (split is the else body's first span)
                 else_span = Span(sp.file, split.line, split.column, sp.end_line, sp.end_column)
                 self._stmts(s.otherwise, self._child(scope, s, "else", else_span))
 
@@ -434,11 +434,12 @@ class Index:
 
     def scope_at(self, file: str, line: int, column: int) -> Scope:
         best: Scope | None = None
+        best_start = (0, 0)
         for scope in self.scopes.get(file, []):
             s = scope.span
             if s is None:
                 continue
             inside = (s.line, s.column) <= (line, column) <= (s.end_line, s.end_column)
-            if inside and (best is None or (best.span.line, best.span.column) <= (s.line, s.column)):
-                best = scope
+            if inside and (best is None or best_start <= (s.line, s.column)):
+                best, best_start = scope, (s.line, s.column)
         return best or self.global_scope

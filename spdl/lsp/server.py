@@ -215,8 +215,8 @@ class SpdlLanguageServer(LanguageServer):
     async def _check(self, job: Job) -> None:
         """Compile ``job`` in a worker thread, install and publish it, then let the worker prepare it."""
         loop = asyncio.get_running_loop()
-        compiled: asyncio.Future = loop.create_future()
-        prepared: asyncio.Future = loop.create_future()
+        compiled: asyncio.Future[Analysis | None] = loop.create_future()
+        prepared: asyncio.Future[bool] = loop.create_future()
         running = _Running(job)
 
         def work() -> None:
@@ -289,11 +289,11 @@ class SpdlLanguageServer(LanguageServer):
             if uri not in current:
                 sent[uri] = []
                 project.published.discard(uri)
-        for uri, diagnostics in sent.items():
+        for uri, lsp_diagnostics in sent.items():
             doc = project.documents.get(uri_to_path(uri))
             version = doc.version if doc is not None and doc.uri == uri else None
             self.text_document_publish_diagnostics(
-                types.PublishDiagnosticsParams(uri=uri, diagnostics=diagnostics, version=version)
+                types.PublishDiagnosticsParams(uri=uri, diagnostics=lsp_diagnostics, version=version)
             )
             if uri in current:
                 project.published.add(uri)
