@@ -88,8 +88,9 @@ def _print(args, data: dict) -> None:
     decisions = [d for d in data["policy"] if d["action"] == "commit"]
     after = next((d for d in data["policy"] if d["action"] != "commit"), None)
     if decisions:
-        rows = [(d["job"], d["plan"], ", ".join(f"{op}={r}" for op, r in d["robots"].items())) for d in decisions]
-        print_table(args, "first decisions (now)", ("job", "plan", "robots"), rows)
+        decision_rows = [(d["job"], d["plan"], ", ".join(f"{op}={r}" for op, r in d["robots"].items()))
+                         for d in decisions]
+        print_table(args, "first decisions (now)", ("job", "plan", "robots"), decision_rows)
     if after is not None and after["action"] == "advance":
         print(f"then let time pass: {num(after['time'])} {unit} to the next event")
     elif after is not None and after["action"] == "done":
