@@ -1,0 +1,195 @@
+"""``spdl execute FILE``: a model's stochastic execution under policies, episode after episode
+(:mod:`spdl.execution`; docs/uncertainty.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from spdl.cli.common import (
+    EXIT_ERRORS,
+    EXIT_OK,
+    CommandFailed,
+    UsageError,
+    check_output_path,
+    count_arg,
+    duration_arg,
+    load_model,
+    message,
+    num,
+    positive_arg,
+    print_json,
+    print_table,
+    report,
+    seed_arg,
+)
+from spdl.diagnostics import SpdlError
+
+POLICIES = ("replay", "replan", "ect", "greedy", "random", "mdp")
+
+
+def policies_arg(values: list[str] | None) -> list[str]:
+    names: list[str] = []
+    for item in values or ["replay,replan,ect"]:
+        for name in item.split(","):
+            name = name.strip()
+            if name not in POLICIES:
+                raise UsageError(f"unknown policy `{name}`; use {', '.join(POLICIES)} (comma-separated or repeated)")
+            if name not in names:
+                names.append(name)
+    return names
+
+
+def threshold_arg(text: str) -> str:
+    from spdl.execution.execute import parse_threshold
+
+    try:
+        parse_threshold(text)
+    except ValueError as failure:
+        raise argparse.ArgumentTypeError(str(failure)) from None
+    return text
+
+
+def ray_arg(text: str) -> str:
+    return text.strip() or "local"
+
+
+def cmd_execute(args) -> int:
+    from spdl.execution.execute import ExecuteOptions, execute
+
+    names = policies_arg(args.policy)
+    if args.plot:
+        check_output_path(args.plot, (".png", ".svg", ".pdf"), option="--plot", what="a")
+    loaded = load_model(args, args.file)
+    if loaded is None:
+        return EXIT_ERRORS
+    model, sources = loaded
+    if not model.jobs:
+        raise CommandFailed("the model has no jobs to execute (a scenario's projects: use `spdl simulate`)")
+    options = ExecuteOptions(duration=args.duration, threshold=args.threshold, replan_time=args.replan_time,
+                             plan_time=args.plan_time, commit=args.commit, max_replans=args.max_replans)
+    show = args.format == "text" and sys.stderr.isatty()
+    try:
+        if show:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+            with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                          console=Console(stderr=True), transient=True) as bar:
+                task = bar.add_task("executing", total=len(names) * args.episodes)
+
+                def progress(name: str, k: int) -> None:
+                    bar.update(task, advance=k, description=f"executing {name}")
+
+                results = execute(model, names, args.episodes, args.seed, options=options, workers=args.workers,
+                                  ray=args.ray, progress=progress)
+        else:
+            results = execute(model, names, args.episodes, args.seed, options=options, workers=args.workers,
+                              ray=args.ray)
+    except SpdlError as failure:
+        report(args, failure.diagnostics, sources)
+        return EXIT_ERRORS
+    except RuntimeError as failure:
+        if "Ray" in str(failure):
+            raise CommandFailed(str(failure)) from None
+        raise
+    unit = model.units.time
+    summaries = [r.summary(args.seed) for r in results]
+    if args.plot:
+        plot_ecdf(args.plot, {r.policy: r.makespans for r in results},
+                  f"{model.name or args.file}: makespan over {args.episodes} episodes", unit)
+    if args.format == "json":
+        policies = []
+        for r, s in zip(results, summaries, strict=True):
+            policies.append({**s, "makespans": r.makespans,
+                             "failed": [{"index": i, "seed": seed, "error": e} for i, seed, e, _ in r.errors],
+                             "stuck_episodes": [{"index": e.index, "seed": e.seed, "reason": e.stuck}
+                                                for e in r.episodes if e.stuck]})
+        print_json({"model": model.name, "episodes": args.episodes, "seed": args.seed, "time_unit": unit,
+                    "duration": args.duration, "threshold": args.threshold, "replan_time": args.replan_time,
+                    "workers": args.workers, "ray": args.ray, "policies": policies})
+    else:
+        rows = []
+        for s in summaries:
+            ci = s["mean_ci"]
+            rows.append([s["policy"], f"{s['completed']}/{s['episodes']}", num(s["mean"], 1),
+                         "-" if ci is None else f"[{num(ci[0], 1)}, {num(ci[1], 1)}]", num(s["std"], 1),
+                         num(s["p50"], 1), num(s["p90"], 1), num(s["p99"], 1), num(s["replans_per_episode"], 2),
+                         num(s["planning_seconds"], 2)])
+        title = (f"makespan ({unit}) over {args.episodes} episodes of {model.name or args.file}, seed {args.seed}, "
+                 f"plans on {args.duration}")
+        print_table(args, title, ("policy", "done", "mean", "95% CI", "std", "p50", "p90", "p99", "replans/ep",
+                                  "planning s"), rows, justify=("left",) + ("right",) * 9)
+        for r in results:
+            for i, seed, error, _ in r.errors[:5]:
+                print(f"{r.policy}: episode {i} (seed {seed}) failed: {error}")
+            for e in [e for e in r.episodes if e.stuck][:5]:
+                print(f"{r.policy}: episode {e.index} (seed {e.seed}) stuck: {e.stuck}")
+    if args.plot:
+        message(f"wrote {args.plot}")
+    failed = any(r.errors or any(e.stuck for e in r.episodes) for r in results)
+    return EXIT_ERRORS if failed else EXIT_OK
+
+
+def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str) -> None:
+    """The empirical CDFs of the policies' makespans, side by side on one axis."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for name, values in samples.items():
+        if not values:
+            continue
+        a = np.sort(np.asarray(values, dtype=float))
+        ax.step(a, np.arange(1, len(a) + 1) / len(a), where="post", label=f"{name} (mean {a.mean():.1f})")
+    ax.set_xlabel(f"makespan ({unit})")
+    ax.set_ylabel("share of episodes ≤ makespan")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=120)
+    except OSError as failure:
+        raise CommandFailed(f"cannot write {path}: {failure}") from None
+    finally:
+        plt.close(fig)
+
+
+def workers_arg(text: str) -> int:
+    return count_arg(text)
+
+
+def add_commands(command) -> None:
+    p = command("execute", cmd_execute, "run a model's stochastic execution under policies (replay, replan, ...)",
+                "Execute a model under uncertainty (sampled durations, minor delays, major failures) with each policy "
+                "for N episodes and print makespan statistics with 95% confidence intervals. replay follows the "
+                "offline CP-SAT plan; replan re-solves from a snapshot at each deviation. See docs/uncertainty.md.")
+    p.add_argument("file", metavar="FILE", help="a .spd file, or - for standard input")
+    p.add_argument("-p", "--policy", action="append", metavar="NAME",
+                   help="replay, replan, ect, greedy, random or mdp; repeat or comma-separate (default: replay,replan,ect)")
+    p.add_argument("-n", "--episodes", type=count_arg, default=100, metavar="N", help="episodes per policy (default 100)")
+    p.add_argument("--seed", type=seed_arg, default=0, metavar="S",
+                   help="the run's seed; episode i draws from a seed derived from S and i (default 0)")
+    p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT",
+                   help="the statistic replay and replan plan with: mean (default) or pNN (a robust plan, e.g. p90)")
+    p.add_argument("--threshold", type=threshold_arg, default="10%", metavar="T",
+                   help="a deviation: a job ending more than T earlier or later than planned; a share of its planned "
+                        "duration (10%%, default) or a time in the model's unit")
+    p.add_argument("--replan-time", type=positive_arg, default=0.5, metavar="S",
+                   help="CP-SAT budget per replan, in deterministic seconds (about seconds of one core; default 0.5)")
+    p.add_argument("--plan-time", type=positive_arg, default=5.0, metavar="S",
+                   help="CP-SAT budget for the initial plan, in deterministic seconds (default 5)")
+    p.add_argument("--max-replans", type=count_arg, default=1000, metavar="N", help="replans per episode at most")
+    p.add_argument("--commit", choices=("idle", "early"), default="idle",
+                   help="when the dispatching rules (ect, greedy, random) may commit robots (default idle)")
+    p.add_argument("-j", "--workers", type=workers_arg, default=1, metavar="K",
+                   help="local worker processes (default 1: in this process)")
+    p.add_argument("--ray", type=ray_arg, nargs="?", const="local", default=None, metavar="ADDRESS",
+                   help="run the episodes on Ray (pip install 'spdl[ray]'): local (default), auto, or a cluster address")
+    p.add_argument("--plot", metavar="FILE", help="draw the policies' makespan ECDFs to a .png, .svg or .pdf file")
+    p.add_argument("--format", choices=("text", "json"), default="text",
+                   help="text (a table, default) or json (statistics and every makespan)")
