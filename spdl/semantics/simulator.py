@@ -356,7 +356,8 @@ class Simulator:
                 self.loc[r] = spec.end
             elif spec.start != self.loc_none:
                 self.loc[r] = spec.start
-            if self.reserved[r] is not None and self.reserved[r][0] == j:
+            reserved = self.reserved[r]
+            if reserved is not None and reserved[0] == j:
                 self.reserved[r] = None
         self.reservations[j] = 0
         for target, operation in spec.continuity:
@@ -439,7 +440,11 @@ class Simulator:
             k = stop - self.now
             if self.visible:
                 # sum_{t=now}^{stop-1} sum_i (t - t0_i)
-                base = sum(self.now - self.t0[j] for j in self.visible)  # type: ignore[operator]
+                base = 0
+                for j in self.visible:
+                    t0 = self.t0[j]
+                    assert t0 is not None  # a visible job has been released
+                    base += self.now - t0
                 out.queue_charge += k * base + len(self.visible) * k * (k - 1) // 2
             out.ticks += k
             self.now = stop
@@ -531,11 +536,11 @@ class Simulator:
         done, progress = [], []
         for a in self.log:
             j = a.job
-            robots = [self.robots[r].name for r in a.option.robots if self.cur_job[r] == j]
-            if self.done[j] or not robots:
+            holders = [self.robots[r].name for r in a.option.robots if self.cur_job[r] == j]
+            if self.done[j] or not holders:
                 done.append(self.jobs[j].name)
             else:
-                progress.append(InProgress(job=self.jobs[j].name, robots=robots, until=ends[j] * tick))
+                progress.append(InProgress(job=self.jobs[j].name, robots=holders, until=ends[j] * tick))
         robots: dict[str, RobotSnapshot] = {}
         for r, robot in enumerate(self.robots):
             place = self.locations[self.loc[r]]
