@@ -64,7 +64,7 @@ def _dedupe(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
     return out
 
 
-def _read_path(path: str | Path, max_bytes: int | None = None) -> tuple[str, str]:
+def _read_path(path: str | os.PathLike[str], max_bytes: int | None = None) -> tuple[str, str]:
     return read_source_file(path, max_bytes), str(path)  # regular files only, size-capped; raises SpdlError
 
 
@@ -77,7 +77,7 @@ def loads(text: str, filename: str = "<input>", *, include_path: Sequence[str | 
     return result.model
 
 
-def load(path: str | Path, *, include_path: Sequence[str | os.PathLike[str]] | None = None,
+def load(path: str | os.PathLike[str], *, include_path: Sequence[str | os.PathLike[str]] | None = None,
          max_bytes: int | None = None) -> ir.Model:
     text, name = _read_path(path, max_bytes)
     return loads(text, name, include_path=include_path, max_bytes=max_bytes)
