@@ -93,7 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="colour diagnostics: auto (only on a terminal, default), always, never")
 
     def command(name: str, func: Callable[[argparse.Namespace], int], help: str, description: str):
-        p = sub.add_parser(name, help=help, description=description, parents=[common])
+        # typeshed types `parents` as the subparsers' parser_class; argparse takes any ArgumentParser
+        p = sub.add_parser(name, help=help, description=description, parents=[common])  # type: ignore[list-item]
         p.set_defaults(func=func)
         return p
 
