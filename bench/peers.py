@@ -1,0 +1,250 @@
+"""spdl against the peers a user would pick: OR-Tools' routing solver and PyJobShop.
+
+Needs the optional benchmark dependencies (``pip install -e '.[bench]'``: pyjobshop,
+cplex and docplex for CP Optimizer Community Edition); a peer that is not installed
+is skipped. Every peer's solution is turned into an spdl schedule (its robots'
+sequences decoded with the shared rules, so no peer is charged for idle time it
+did not mean) and checked with ``spdl verify``; the makespans compared are those.
+
+    python bench/peers.py paper [--seeds 10] [--seconds 10] [--workers 2] [--peers routing,pyjobshop-ortools,cpo]
+    python bench/peers.py jobshop                 # ft06, la01 from bench/data: time to proof
+    python bench/peers.py scale [--sizes 100,1000,5000,10000] [--seconds 60]
+
+Instances: the paper's projects (``examples/paper_rl.spd``, scenario ``training``:
+50 jobs, Table 2 times, 20 x 20 grid, Manhattan travel at one cell per step),
+seeds 0..N-1 of ``spdl.semantics.scenario.sample_project``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import spdl
+from spdl.backends.cpsat import Options, solve
+from spdl.scheduling.routes import Routes
+from spdl.scheduling.verify import verify
+from spdl.semantics.instance import Instance
+from spdl.semantics.scenario import get_scenario, sample_project
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def project(seed: int, jobs: int = 50):
+    model = spdl.load(ROOT / "examples" / "paper_rl.spd")
+    scenario = get_scenario(model)
+    if jobs != scenario.jobs:
+        scenario = scenario.model_copy(update={"jobs": jobs})
+    return sample_project(model, scenario, seed=seed)
+
+
+def _schedule_of(instance: Instance, sequences: list[list[int]]):
+    """Robots' sequences (single-operation jobs) as a verified spdl schedule."""
+    routes = Routes(instance)
+    choice = [0] * routes.n
+    for r, seq in enumerate(sequences):
+        for j in seq:
+            choice[j] = next(k for k, o in enumerate(routes.options[j]) if o.robots == (r,))
+    return routes.to_schedule(choice, sequences, "peer")
+
+
+# ------------------------------------------------------------------ OR-Tools routing
+def routing(instance: Instance, seconds: float) -> list[list[int]]:
+    """Min-max multi-vehicle routing: open routes from each robot's start, service = the robot's duration."""
+    from ortools.constraint_solver import pywrapcp, routing_enums_pb2
+
+    n, robots = len(instance.jobs), list(instance.available)
+    specs = instance.jobs
+    service = [{o.robots[0]: o.duration for o in spec.options} for spec in specs]
+    # nodes: 0..n-1 jobs, n..n+R-1 robots' starts, n+R the common (free) end
+    starts = [n + i for i in range(len(robots))]
+    end = n + len(robots)
+    manager = pywrapcp.RoutingIndexManager(n + len(robots) + 1, len(robots), starts, [end] * len(robots))
+    model = pywrapcp.RoutingModel(manager)
+    callbacks = []
+    for v, r in enumerate(robots):
+        loc0 = instance.robots[r].location
+
+        def transit(i, j, r=r, loc0=loc0):
+            a, b = manager.IndexToNode(i), manager.IndexToNode(j)
+            if b >= n:
+                return 0
+            src = loc0 if a >= n else specs[a].end
+            return instance.travel(r, src, specs[b].start) + service[b].get(r, 10**6)
+        callbacks.append(model.RegisterTransitCallback(transit))
+    for v in range(len(robots)):
+        model.SetArcCostEvaluatorOfVehicle(callbacks[v], v)
+    model.AddDimensionWithVehicleTransits(callbacks, 0, 10**6, True, "time")
+    dimension = model.GetDimensionOrDie("time")
+    dimension.SetGlobalSpanCostCoefficient(100)
+    params = pywrapcp.DefaultRoutingSearchParameters()
+    params.first_solution_strategy = routing_enums_pb2.FirstSolutionStrategy.PATH_CHEAPEST_ARC
+    params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
+    params.time_limit.FromMilliseconds(int(seconds * 1000))
+    solution = model.SolveWithParameters(params)
+    sequences = []
+    for v in range(len(robots)):
+        seq, index = [], model.Start(v)
+        while not model.IsEnd(index):
+            node = manager.IndexToNode(index)
+            if node < n:
+                seq.append(node)
+            index = solution.Value(model.NextVar(index))
+        sequences.append(seq)
+    full = [[] for _ in range(instance.n_robots)]
+    for v, r in enumerate(robots):
+        full[r] = sequences[v]
+    return full
+
+
+# ------------------------------------------------------------------ PyJobShop
+def pyjobshop(instance: Instance, seconds: float, workers: int, solver: str) -> list[list[int]]:
+    """Machines = robots, one task per job with a mode per robot, travel as sequence-dependent setup times;
+    each robot's start is a task fixed at its free time whose setups are the travel from its start."""
+    from pyjobshop import Model
+
+    m = Model()
+    robots = list(instance.available)
+    machines = {r: m.add_machine(name=instance.robot_objs[r].name) for r in robots}
+    specs = instance.jobs
+    tasks = [m.add_task(job=m.add_job(), name=s.name) for s in specs]
+    origin = {}
+    for r in robots:
+        free = instance.robots[r].free
+        origin[r] = m.add_task(job=m.add_job(), earliest_start=free, latest_start=free, name=f"start:{r}")
+        m.add_mode(origin[r], machines[r], 0)
+    for j, s in enumerate(specs):
+        for o in s.options:
+            (r,) = o.robots
+            m.add_mode(tasks[j], machines[r], o.duration)
+    for r in robots:
+        loc0 = instance.robots[r].location
+        for j, s in enumerate(specs):
+            m.add_setup_time(machines[r], origin[r], tasks[j], instance.travel(r, loc0, s.start))
+            for k, t in enumerate(specs):
+                if j != k:
+                    m.add_setup_time(machines[r], tasks[j], tasks[k], instance.travel(r, s.end, t.start))
+    result = m.solve(solver=solver, time_limit=seconds, display=False, num_workers=workers)
+    if not result.best.tasks:
+        raise RuntimeError(f"PyJobShop ({solver}) found no solution in {seconds:g} s")
+    per_robot: list[list[tuple[int, int]]] = [[] for _ in range(instance.n_robots)]
+    for j, task in enumerate(result.best.tasks[:len(specs)]):
+        r = robots[task.resources[0]]  # machines were added first, in robot order
+        per_robot[r].append((task.start, j))
+    return [[j for _, j in sorted(rows)] for rows in per_robot]
+
+
+def paper(seeds: int, seconds: float, workers: int, peers: list[str]) -> dict:
+    rows: dict[str, list[float]] = {"spdl": [], "spdl bound": []}
+    for name in peers:
+        rows[name] = []
+    for seed in range(seeds):
+        p = project(seed)
+        schedule = solve(p, Options(time_limit=seconds, workers=workers, seed=seed))
+        assert not verify(p, schedule), "spdl's schedule fails the checker"
+        rows["spdl"].append(schedule.makespan)
+        rows["spdl bound"].append(schedule.lower_bound or 0.0)
+        instance = Instance(p)
+        for name in peers:
+            try:
+                if name == "routing":
+                    seqs = routing(instance, seconds)
+                elif name == "pyjobshop-ortools":
+                    seqs = pyjobshop(instance, seconds, workers, "ortools")
+                elif name == "cpo":
+                    seqs = pyjobshop(instance, seconds, workers, "cpoptimizer")
+                else:
+                    raise ValueError(name)
+            except (ImportError, RuntimeError) as error:
+                print(f"  {name}: {error}", file=sys.stderr)
+                rows[name].append(float("nan"))
+                continue
+            s = _schedule_of(instance, seqs)
+            violations = verify(p, s)
+            rows[name].append(s.makespan if not violations else float("nan"))
+        print(f"  seed {seed:2d}: " + "  ".join(f"{k} {v[-1]:g}" for k, v in rows.items()), flush=True)
+    print(f"\nThe paper's projects: {seeds} seeds, {seconds:g} s, {workers} workers")
+    summary = {}
+    for name, values in rows.items():
+        mean = statistics.mean(values)
+        summary[name] = mean
+        print(f"{name:<20} mean {mean:8.2f}  std {statistics.pstdev(values):6.2f}")
+    for name in peers:
+        if summary.get(name) == summary.get(name):  # not NaN
+            print(f"spdl / {name}: {summary['spdl'] / summary[name]:.3f}")
+    return summary
+
+
+def jobshop(workers: int) -> None:
+    from spdl.lang.importers import import_file
+
+    for name in sorted((ROOT / "bench" / "data").glob("*.txt")):
+        model = spdl.loads(import_file(name))
+        started = time.perf_counter()
+        schedule = solve(model, Options(time_limit=120, workers=workers))
+        took = time.perf_counter() - started
+        print(f"{name.stem:<6} spdl {schedule.makespan:g} {schedule.status} in {took:.2f} s "
+              f"(solve {schedule.solve_seconds:.2f} s)", flush=True)
+
+
+def _scale_one(jobs: int, seconds: float, workers: int) -> dict:
+    """One size in this process (run in a child so its peak memory is its own)."""
+    from spdl.scheduling.dispatch import dispatch
+
+    p = project(0, jobs)
+    started = time.perf_counter()
+    schedule = solve(p, Options(time_limit=seconds, workers=workers, seed=0))
+    wall = time.perf_counter() - started
+    valid = not verify(p, schedule)
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    window = 100 if jobs > 2000 else None
+    ect = dispatch(p, "ect", commit="early", window=window).makespan
+    return {"jobs": jobs, "wall": wall, "compile": schedule.compile_seconds, "peak_mib": peak, "valid": valid,
+            "makespan": schedule.makespan, "ect": ect, "ect_window": window}
+
+
+def scale(sizes: list[int], seconds: float, workers: int, with_routing: bool) -> None:
+    for jobs in sizes:
+        out = subprocess.run([sys.executable, __file__, "_scale_one", str(jobs), str(seconds), str(workers)],
+                             capture_output=True, text=True, check=False)
+        if out.returncode:
+            print(f"{jobs} jobs: failed\n{out.stderr[-2000:]}", flush=True)
+            continue
+        row = json.loads(out.stdout.strip().splitlines()[-1])
+        if with_routing and jobs <= 1000:
+            instance = Instance(project(0, jobs))
+            row["routing"] = _schedule_of(instance, routing(instance, seconds)).makespan
+        print(json.dumps(row), flush=True)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] == "_scale_one":
+        print(json.dumps(_scale_one(int(argv[1]), float(argv[2]), int(argv[3]))))
+        return 0
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("what", choices=("paper", "jobshop", "scale"))
+    parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument("--seconds", type=float, default=None)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--peers", default="routing,pyjobshop-ortools,cpo")
+    parser.add_argument("--sizes", default="100,1000,5000,10000")
+    parser.add_argument("--no-routing", action="store_true")
+    args = parser.parse_args(argv)
+    if args.what == "paper":
+        paper(args.seeds, args.seconds or 10.0, args.workers, [p for p in args.peers.split(",") if p])
+    elif args.what == "jobshop":
+        jobshop(args.workers)
+    else:
+        scale([int(x) for x in args.sizes.split(",")], args.seconds or 60.0, args.workers, not args.no_routing)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
