@@ -385,7 +385,9 @@ class _Builder:
     def load_bound(self) -> None:
         """Redundant: every robot's work plus travel fits before the makespan."""
         if self.robots and self.load_terms:
-            self.c.cp.add(sum(self.load_terms) + sum(self.travel_terms) <= len(self.robots) * self.c.makespan)
+            makespan = self.c.makespan
+            assert makespan is not None  # (created with the horizon)
+            self.c.cp.add(sum(self.load_terms) + sum(self.travel_terms) <= len(self.robots) * makespan)
 
     def objectives(self) -> None:
         c = self.c
@@ -441,6 +443,7 @@ def _hint(c: Compiled, warm: Schedule) -> None:
         for (jn, r), u in c.presence.items():
             if jn == job.name:
                 cp.add_hint(u, r in working)
+    assert c.makespan is not None and warm.makespan is not None  # (a compiled model; a verified warm start)
     cp.add_hint(c.makespan, timing.ticks(warm.makespan))
     for robot, info in c.arcs.items():
         sequence = [name for _, name in sorted(assigned_robots.get(robot, []))]
@@ -454,7 +457,8 @@ def _hint(c: Compiled, warm: Schedule) -> None:
         cp.add_hint(info["idle"], not sequence)
 
 
-_STATUS = {
+#: (a status of ``None``, no solve run, spells itself)
+_STATUS: dict[cp_model.CpSolverStatus | None, str] = {
     cp_model.OPTIMAL: "optimal",
     cp_model.FEASIBLE: "feasible",
     cp_model.INFEASIBLE: "infeasible",
