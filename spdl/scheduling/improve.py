@@ -90,6 +90,7 @@ class _Problem:
         if self.uses_energy:
             penalty += self._energy_excess(order, choice)
         makespan = max(end, default=0)
+        primary: float
         if self.criterion == "weighted_completion":
             primary = sum(j.weight * e for j, e in zip(self.jobs, end, strict=True))
         elif self.criterion == "travel":
