@@ -25,7 +25,7 @@ from __future__ import annotations
 import math
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -68,7 +68,7 @@ class Routes:
         self.criterion = criterion
         self.weights = [j.weight for j in instance.job_objs]
         table = instance.locations.table
-        coords = [table[s].coords if table[s] is not None else None for s in self.start_loc]
+        coords = [None if (loc := table[s]) is None else loc.coords for s in self.start_loc]
         dims = {len(c) for c in coords if c}
         self.coords = (np.asarray(coords, dtype=float) if coords and all(coords) and len(dims) == 1 else None)
         self.neighbours: list[list[int]] | None = None
@@ -147,7 +147,7 @@ class Routes:
         if decoded is None:
             return None
         start, end, finish = decoded
-        penalty = 0
+        penalty: float = 0
         for j, d in enumerate(self.deadline):
             if d is not None and end[j] > d:
                 penalty += end[j] - d
@@ -277,7 +277,7 @@ class Search:
         if roll < 0.75:  # strings on the routes of the seed's neighbours (SISR)
             near = ([seed] + R.neighbours[seed]) if R.neighbours is not None else self._nearest(seed, 6)
             out: set[int] = set()
-            where = {}
+            where: dict[int, int] = {}
             for r, seq in enumerate(seqs):
                 for i, j in enumerate(seq):
                     if j in near or j == seed:
@@ -322,20 +322,20 @@ class Search:
         for k, o in enumerate(R.options[j]):
             if (cont_prev or cont_next) and not self._continuity_ok(j, o, choice, cont_prev, cont_next):
                 continue
-            placed = []
+            placed: list[tuple[int, int]] = []
             total_key = 0.0
             worst = makespan
             for op, r in zip(o.ops, o.robots, strict=True):
                 seq = seqs[r]
                 forced = self._forced(j, op, r, seq, choice, cont_prev, cont_next)
                 if forced == -1:
-                    placed = None
+                    placed = []  # this option does not fit (skipped below)
                     break
-                positions = range(len(seq) + 1) if forced is None else (forced,)
+                positions: Sequence[int] = range(len(seq) + 1) if forced is None else (forced,)
                 if forced is None and near is not None and len(seq) > 2 * NEIGHBOURS:
-                    if positions_of[r] is None:
-                        positions_of[r] = {x: i for i, x in enumerate(seq)}
                     idx = positions_of[r]
+                    if idx is None:
+                        idx = positions_of[r] = {x: i for i, x in enumerate(seq)}
                     cand = {0, len(seq)}
                     for x in near:
                         i = idx.get(x)
@@ -368,7 +368,7 @@ class Search:
                     if best_r is None or key < best_r[0]:
                         best_r = (key, p)
                 if best_r is None:
-                    placed = None
+                    placed = []  # this option does not fit (skipped below)
                     break
                 placed.append((r, best_r[1]))
                 worst = max(worst, best_r[0][0])
