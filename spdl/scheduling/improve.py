@@ -75,7 +75,7 @@ class _Problem:
                 if last[r] >= 0:
                     nxt[(r, last[r])] = j
                 free[r], last[r] = e, j
-        penalty = 0
+        penalty: float = 0
         for j, d in enumerate(self.deadline):
             if d is not None and end[j] > d:
                 penalty += end[j] - d
@@ -90,7 +90,6 @@ class _Problem:
         if self.uses_energy:
             penalty += self._energy_excess(order, choice)
         makespan = max(end, default=0)
-        primary: float
         if self.criterion == "weighted_completion":
             primary = sum(j.weight * e for j, e in zip(self.jobs, end, strict=True))
         elif self.criterion == "travel":
