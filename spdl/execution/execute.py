@@ -24,6 +24,7 @@ the same for every policy, executor and number of workers.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import time
@@ -413,7 +414,7 @@ def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, 
             result_plan = statuses.get(options.duration, ("given", 0.0))
         started = time.perf_counter()
         outcomes = executor.run(make_worker, context, items, workers=workers, ray=ray,
-                                progress=(lambda k, name=name: progress(name, k)) if progress else None)
+                                progress=functools.partial(progress, name) if progress else None)
         seconds = time.perf_counter() - started
         done = [o.value for o in outcomes if o.ok]
         errors = [(o.index, items[o.index][1], o.error or "", o.traceback or "") for o in outcomes if not o.ok]

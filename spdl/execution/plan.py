@@ -156,6 +156,7 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
         empty = Schedule(status="optimal", objective=0.0, makespan=0.0, tick=compiled.timing.tick, method="cpsat",
                          duration=statistic, time=0.0)
         return Planned(empty, time.perf_counter() - started, "optimal")
+    assert compiled.makespan is not None  # (a compiled model has its makespan variable)
     compiled.cp.minimize(compiled.makespan)
     solver = cp_model.CpSolver()
     solver.parameters.num_workers = 1
