@@ -1,257 +1,350 @@
-"""The paper's RL experiment on spdl's Gymnasium backend: MaskablePPO without and with distances.
+"""The paper's RL experiment on spdl's Gymnasium backend: paper-faithful runs, an ablation, baselines.
 
-Configurations (examples/paper_rl.spd: 50-job projects, 3 visible, Table 2 times):
+examples/paper_rl.spd: 50-job projects, 3 visible, Table 2 times, robots travelling
+on a 20 x 20 grid (``--distances``) or not (``--no-distances``). An agent is trained
+on projects the env samples (seeds >= 1000) and evaluated on the 100 test
+projects of ``projects.py`` (a version-independent generator). docs/experiments.md
+has the setup, the tables and the commands that made them.
 
-* ``no-distances`` — robots do not travel and the observation has no distances
-  (the paper's first, "simple" environment);
-* ``distances``    — robots travel at 1 cell/step and the observation has the
-  robot-to-job distances (the paper's configuration where PPO failed);
-* ``projections``  — as ``distances``, plus the projected completion of every
-  option in the observation (an extra of spdl's env, not in the paper).
+    python examples/rl/train.py baselines [--cpsat-offline 3] [--cpsat-window 0.5]
+    python examples/rl/train.py train --algo ppo --query step --reward expanded --seed 0 --steps 200000
+    python examples/rl/train.py evaluate examples/rl/results/runs/NAME.zip --projects 0..99
+    python examples/rl/train.py bench-vec            # steps/s: 1 env vs 2 subprocess workers
+    python examples/rl/train.py report               # the tables of docs/experiments.md, the curves
 
-Each is trained with MaskablePPO (sb3-contrib) in event query mode for a wall-clock
-budget, on projects whose seeds are drawn from [1000, 2^31), and evaluated on
-100 fixed test projects (project seeds 0..99, disjoint by construction) against
-random, greedy and ECT (the env's policies, 3 visible jobs) and CP-SAT offline
-(full knowledge, replayed). Results go to examples/rl/results/, the table and
-the training curves to docs/experiments.md and docs/img/.
-
-    python examples/rl/train.py train --config distances --minutes 10
-    python examples/rl/train.py baselines --time-limit 5
-    python examples/rl/train.py report
-    python examples/rl/train.py all            # everything, in that order
+``--algo``: ``ppo`` and ``a2c`` (discrete actions, no mask), ``maskppo`` (MaskablePPO:
+the mask), ``ddpg``, ``sac``, ``td3`` (continuous scores through
+:class:`spdl.gym.wrappers.ContinuousActions`, argmax over every action: no mask).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 import time
+from functools import partial
 from pathlib import Path
 
-import gymnasium
 import numpy as np
 
-from spdl.gym import AssemblyEnv, ECTPolicy, GreedyPolicy, RandomPolicy, ReplayPolicy
-from spdl.gym.simulate import finish_episode, run_episode
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from projects import make_project, parse_range  # noqa: E402
+
+from spdl.gym.wrappers import SampledProjects, paper_env  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "examples" / "paper_rl.spd"
 RESULTS = ROOT / "examples" / "rl" / "results"
+RUNS = RESULTS / "runs"
 IMG = ROOT / "docs" / "img"
 DOC = ROOT / "docs" / "experiments.md"
-TEST_SEEDS = range(100)
-TRAIN_SEED_LOW = 1000
+TEST = list(range(100))
+DISCRETE = ("ppo", "maskppo", "a2c")
+CONTINUOUS = ("ddpg", "sac", "td3")
+ALGOS = DISCRETE + CONTINUOUS
+#: an evaluation episode that has not finished after this many steps counts as unfinished
+EVAL_MAX_STEPS = 1500
 
-CONFIGS = {
-    "no-distances": dict(travel=False, distances=False, projections=False),
-    "distances": dict(travel=True, distances=True, projections=False),
-    "projections": dict(travel=True, distances=True, projections=True),
-}
-#: the rewards the agent can be trained on, with their scales (``makespan`` is the default; docs/experiments.md)
-REWARDS = {"makespan": 0.01, "expanded": 0.001}
-REWARD = dict(reward="makespan", reward_scale=REWARDS["makespan"])
+_MODEL = None
 
 
-def make_env(config: str, reward: str = "makespan", **extra) -> AssemblyEnv:
-    settings = {"reward": reward, "reward_scale": REWARDS[reward], **extra}
-    return AssemblyEnv(PAPER, query="event", observation="flat", **CONFIGS[config], **settings)
+def paper_model():
+    global _MODEL
+    if _MODEL is None:
+        import spdl
+
+        _MODEL = spdl.load(PAPER)
+    return _MODEL
 
 
-def run_name(config: str, reward: str) -> str:
-    return config if reward == "makespan" else f"{config}-{reward}"
+def env_spec(algo: str, distances: bool, query: str, reward: str, state: str) -> dict:
+    return {"algo": algo, "distances": distances, "query": query, "reward": reward, "state": state}
 
 
-class TrainingProjects(gymnasium.Wrapper):
-    """Every reset samples a project whose seed is >= TRAIN_SEED_LOW (the test seeds are below)."""
-
-    def __init__(self, env, seed: int):
-        super().__init__(env)
-        self.rng = np.random.default_rng(seed)
-
-    def reset(self, *, seed=None, options=None):
-        options = {**(options or {}), "project_seed": int(self.rng.integers(TRAIN_SEED_LOW, 2**31 - 1))}
-        return self.env.reset(seed=seed, options=options)
-
-    def action_masks(self):
-        return self.env.unwrapped.action_masks()
+def run_name(spec: dict, seed: int) -> str:
+    return (f"{spec['algo']}-{'dist' if spec['distances'] else 'nodist'}-{spec['query']}-{spec['reward']}"
+            f"{'' if spec['state'] == 'paper' else '-' + spec['state']}-s{seed}")
 
 
-def train(config: str, minutes: float, max_steps: int, seed: int = 0, reward: str = "makespan") -> None:
+def build_env(spec: dict, max_steps: int | None = 1500):
+    return paper_env(paper_model(), distances=spec["distances"], reward=spec["reward"], query=spec["query"],
+                     state=spec["state"], continuous=spec["algo"] in CONTINUOUS, valid_only=False,
+                     max_steps=max_steps)
+
+
+def _training_env(spec: dict, seed: int):
     import torch
-    from sb3_contrib import MaskablePPO
+
+    torch.set_num_threads(1)
+    return SampledProjects(build_env(spec), seed)
+
+
+def _learner(algo: str, venv, seed: int):
+    from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
+
+    common = dict(seed=seed, verbose=0, device="cpu", gamma=0.99)
+    net = dict(net_arch=[64, 64])
+    n_envs = venv.num_envs
+    if algo in ("ppo", "maskppo"):
+        kwargs = dict(n_steps=2048 // n_envs, batch_size=256, n_epochs=5, learning_rate=3e-4, ent_coef=0.01,
+                      policy_kwargs=net, **common)
+        if algo == "maskppo":
+            from sb3_contrib import MaskablePPO
+
+            return MaskablePPO("MlpPolicy", venv, **kwargs)
+        return PPO("MlpPolicy", venv, **kwargs)
+    if algo == "a2c":
+        return A2C("MlpPolicy", venv, ent_coef=0.01, policy_kwargs=net, **common)
+    off = dict(buffer_size=100_000, learning_starts=1000, batch_size=256, policy_kwargs=net, **common)
+    return {"ddpg": DDPG, "sac": SAC, "td3": TD3}[algo]("MlpPolicy", venv, **off)
+
+
+def load_learner(path: Path, algo: str):
+    from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
+
+    if algo == "maskppo":
+        from sb3_contrib import MaskablePPO
+
+        return MaskablePPO.load(path, device="cpu")
+    return {"ppo": PPO, "a2c": A2C, "ddpg": DDPG, "sac": SAC, "td3": TD3}[algo].load(path, device="cpu")
+
+
+def make_venv(spec: dict, seed: int, envs: int, vec: str):
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    fns = [partial(_training_env, spec, seed * 1000 + i) for i in range(envs)]
+    if vec == "subproc" and envs > 1:
+        return SubprocVecEnv(fns, start_method="fork")
+    return DummyVecEnv(fns)
+
+
+def train(spec: dict, steps: int, seed: int, envs: int = 2, vec: str = "subproc", minutes: float = 1e9,
+          out: Path = RUNS, evaluate_on: list[int] = TEST) -> dict:
+    import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
     torch.set_num_threads(1)
-    env = TrainingProjects(make_env(config, reward), seed)
-    name = run_name(config, reward)
+    venv = make_venv(spec, seed, envs, vec)
+    model = _learner(spec["algo"], venv, seed)
 
     class Curves(BaseCallback):
         def __init__(self):
             super().__init__()
             self.rows: list[tuple[int, float, float]] = []
-            self.returns = 0.0
+            self.returns = np.zeros(envs)
             self.started = time.perf_counter()
 
         def _on_step(self) -> bool:
-            self.returns += float(self.locals["rewards"][0])
-            info = self.locals["infos"][0]
-            if self.locals["dones"][0]:
-                self.rows.append((self.num_timesteps, round(self.returns, 4), float(info.get("makespan", np.nan))))
-                self.returns = 0.0
+            self.returns += np.asarray(self.locals["rewards"], dtype=float)
+            for i, done in enumerate(self.locals["dones"]):
+                if done:
+                    info = self.locals["infos"][i]
+                    self.rows.append((self.num_timesteps, round(float(self.returns[i]), 4),
+                                      float(info.get("makespan", np.nan))))
+                    self.returns[i] = 0.0
             return time.perf_counter() - self.started < minutes * 60
 
     curves = Curves()
-    model = MaskablePPO("MlpPolicy", env, n_steps=2048, batch_size=256, n_epochs=5, learning_rate=3e-4, gamma=0.99,
-                        ent_coef=0.01, policy_kwargs=dict(net_arch=[128, 128]), seed=seed, verbose=0, device="cpu")
     started = time.perf_counter()
-    model.learn(total_timesteps=max_steps, callback=curves)
+    model.learn(total_timesteps=steps, callback=curves)
     seconds = time.perf_counter() - started
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    model.save(RESULTS / f"ppo-{name}.zip")
-    makespans = evaluate_model(model, config)
-    data = {"config": config, "reward": reward, "env": {**CONFIGS[config], "reward": reward, "reward_scale": REWARDS[reward],
-                                                        "query": "event"}, "timesteps": model.num_timesteps,
-            "seconds": seconds, "episodes": len(curves.rows), "curve": curves.rows, "test_makespans": makespans}
-    (RESULTS / f"ppo-{name}.json").write_text(json.dumps(data, separators=(",", ":")))
-    print(f"{name}: {model.num_timesteps} steps in {seconds:.0f} s, test mean makespan {np.mean(makespans):.1f}")
+    venv.close()
+    name = run_name(spec, seed)
+    out.mkdir(parents=True, exist_ok=True)
+    model.save(out / f"{name}.zip")
+    t = time.perf_counter()
+    makespans = evaluate_model(model, spec, evaluate_on)
+    data = {"name": name, "spec": spec, "seed": seed, "timesteps": int(model.num_timesteps), "seconds": round(seconds, 1),
+            "steps_per_second": round(model.num_timesteps / seconds, 1), "envs": envs, "vec": vec,
+            "episodes": len(curves.rows), "curve": curves.rows, "test_projects": evaluate_on,
+            "test_makespans": makespans, "eval_seconds": round(time.perf_counter() - t, 1),
+            "torch": torch.__version__}
+    (out / f"{name}.json").write_text(json.dumps(data, separators=(",", ":")))
+    finished = [m for m in makespans if m is not None]
+    print(f"{name}: {model.num_timesteps} steps in {seconds:.0f} s ({model.num_timesteps / seconds:.0f}/s), "
+          f"test mean {np.mean(finished) if finished else float('nan'):.1f} ({len(finished)}/{len(makespans)} finished)",
+          flush=True)
+    return data
 
 
-def evaluate_model(model, config: str) -> list[float]:
-    env = make_env(config)
-    out = []
-    for s in TEST_SEEDS:
-        obs, _ = env.reset(seed=0, options={"project_seed": s})
+_PROJECTS: dict[tuple[int, bool], object] = {}
+
+
+def test_project(seed: int, travel: bool):
+    key = (seed, travel)
+    if key not in _PROJECTS:
+        _PROJECTS[key] = make_project(paper_model(), seed, travel)
+    return _PROJECTS[key]
+
+
+def evaluate_model(model, spec: dict, projects: list[int]) -> list[float | None]:
+    """Deterministic actions on each test project; ``None`` for an episode unfinished after EVAL_MAX_STEPS."""
+    env = build_env(spec, max_steps=EVAL_MAX_STEPS)
+    masked = spec["algo"] == "maskppo"
+    out: list[float | None] = []
+    for s in projects:
+        obs, _ = env.reset(seed=0, options={"project": test_project(s, spec["distances"])})
         while True:
-            action, _ = model.predict(obs, action_masks=env.action_masks(), deterministic=True)
-            obs, _, terminated, truncated, info = env.step(int(action))
+            if masked:
+                action, _ = model.predict(obs, action_masks=env.unwrapped.action_masks(), deterministic=True)
+            else:
+                action, _ = model.predict(obs, deterministic=True)
+            obs, _, terminated, truncated, info = env.step(action if spec["algo"] in CONTINUOUS else int(action))
             if terminated or truncated:
                 break
-        out.append(float(info["makespan"]) if terminated else float("nan"))
+        out.append(float(info["makespan"]) if terminated else None)
     return out
 
 
-def baselines(time_limit: float, configs=("no-distances", "distances")) -> None:
-    """Random, greedy, ECT (3 visible) and CP-SAT offline on the test projects, per configuration."""
-    from spdl.backends import cpsat
-    from spdl.diagnostics import SpdlError
+def evaluate(path: Path, projects: list[int]) -> list[float | None]:
+    meta = json.loads(path.with_suffix(".json").read_text())
+    spec = meta["spec"]
+    model = load_learner(path, spec["algo"])
+    makespans = evaluate_model(model, spec, projects)
+    stored = dict(zip(meta["test_projects"], meta["test_makespans"], strict=True))
+    same = all(stored.get(s, "missing") == m for s, m in zip(projects, makespans, strict=True))
+    finished = [m for m in makespans if m is not None]
+    print(f"{meta['name']}: mean makespan {np.mean(finished) if finished else float('nan'):.2f} on {len(finished)}/"
+          f"{len(projects)} projects finished; {'matches' if same else 'DIFFERS FROM'} the stored results")
+    return makespans
+
+
+# ---------------------------------------------------------------------------------------------- baselines
+def baselines(distances: bool, cpsat_offline: float, cpsat_window: float, projects: list[int] = TEST) -> dict:
+    """Every baseline of baselines.py on the test projects (event queries: the same schedules as step queries)."""
+    from baselines import WindowCPSAT
+
+    from spdl.gym import AssemblyEnv, ECTPolicy, GreedyPolicy, RandomPolicy, ReplayPolicy
+    from spdl.gym.simulate import finish_episode, run_episode
     from spdl.scheduling.dispatch import dispatch
 
-    for config in configs:
-        env = make_env(config)
-        rows: dict[str, list] = {}
-        for policy in (RandomPolicy(0), GreedyPolicy(), ECTPolicy()):
-            rows[policy.name] = [run_episode(env, policy, seed=0, options={"project_seed": s}).makespan for s in TEST_SEEDS]
-        full = make_env(config, visible=50)
-        rows["cpsat"], rows["cpsat_lower_bound"], rows["cpsat_status"] = [], [], []
-        started = time.perf_counter()
-        for s in TEST_SEEDS:
-            full.reset(seed=0, options={"project_seed": s})
+    model = paper_model()
+    env = AssemblyEnv(model, query="event", travel=distances, distances=distances)
+    full = AssemblyEnv(model, query="event", travel=distances, distances=distances, visible=50)
+    rows: dict[str, list] = {}
+    seconds: dict[str, float] = {}
+
+    def timed(name, fn):
+        t = time.perf_counter()
+        rows[name] = [fn(s) for s in projects]
+        seconds[name] = round(time.perf_counter() - t, 1)
+        print(f"  {'dist' if distances else 'nodist'} {name}: {np.mean(rows[name]):.2f} ({seconds[name]:.0f} s)", flush=True)
+
+    def online(policy, e=env):
+        return lambda s: run_episode(e, policy, seed=0, options={"project": test_project(s, distances)}).makespan
+
+    timed("random", online(RandomPolicy(0)))
+    timed("greedy", online(GreedyPolicy()))
+    timed("ect", online(ECTPolicy()))
+    timed("ect-dispatch", lambda s: dispatch(test_project(s, distances), "ect", window=3).makespan)
+    timed("ect-early", lambda s: dispatch(test_project(s, distances), "ect", window=3, commit="early").makespan)
+    timed("ect-full", online(ECTPolicy(), full))
+    if cpsat_window > 0:
+        window = WindowCPSAT(time_limit=cpsat_window)
+        timed("cpsat-window", online(window))
+        rows["cpsat-window_not_optimal"] = [window.not_optimal, window.solves]
+    if cpsat_offline > 0:
+        from spdl.backends import cpsat
+        from spdl.diagnostics import SpdlError
+
+        bounds, status = [], []
+
+        def offline(s):
+            project = test_project(s, distances)
             try:
-                schedule = cpsat.solve(full.project, cpsat.Options(time_limit=time_limit, workers=1, seed=0))
-                status, bound = schedule.status, schedule.lower_bound
-            except SpdlError:  # no CP-SAT solution in time: its warm start (offline ECT) stands in
-                schedule, status, bound = dispatch(full.project, "ect"), "no solution (offline ECT)", None
+                schedule = cpsat.solve(project, cpsat.Options(time_limit=cpsat_offline, workers=1, seed=0))
+                status.append(schedule.status)
+                bounds.append(schedule.lower_bound)
+            except SpdlError:
+                schedule = dispatch(project, "ect")
+                status.append("no solution (offline ECT)")
+                bounds.append(None)
+            full.reset(seed=0, options={"project": project})
             policy = ReplayPolicy(schedule)
             policy.reset(full)
-            rows["cpsat"].append(finish_episode(full, policy).makespan)
-            rows["cpsat_lower_bound"].append(bound)
-            rows["cpsat_status"].append(status)
-        print(f"{config}: cpsat {np.mean(rows['cpsat']):.1f} in {time.perf_counter() - started:.0f} s; "
-              + ", ".join(f"{k} {np.mean(v):.1f}" for k, v in rows.items() if k in ("random", "greedy", "ect")), flush=True)
-        RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / f"baselines-{config}.json").write_text(json.dumps({"time_limit": time_limit, "results": rows}))
+            return finish_episode(full, policy).makespan
+
+        timed("cpsat-offline", offline)
+        rows["cpsat-offline_lower_bound"], rows["cpsat-offline_status"] = bounds, status
+    data = {"distances": distances, "projects": projects, "cpsat_offline_limit": cpsat_offline,
+            "cpsat_window_limit": cpsat_window, "seconds": seconds, "results": rows}
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / f"baselines-{'dist' if distances else 'nodist'}.json").write_text(json.dumps(data, separators=(",", ":")))
+    return data
 
 
-def report() -> None:
-    import matplotlib
+# ---------------------------------------------------------------------------------------------- vector envs
+def bench_vec(steps: int) -> dict:
+    """Env steps/s of PPO training: one env in-process vs 2 subprocess workers (SB3's SubprocVecEnv), and raw
+    stepping with gymnasium's AsyncVectorEnv vs SyncVectorEnv (random actions)."""
+    import gymnasium
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    IMG.mkdir(parents=True, exist_ok=True)
-    lines = ["| environment | policy | mean makespan | std | min | max | vs greedy |", "|---|---|---|---|---|---|---|"]
-    for env_config in ("no-distances", "distances"):
-        base = json.loads((RESULTS / f"baselines-{env_config}.json").read_text())
-        rows = base["results"]
-        greedy = np.mean(rows["greedy"])
-        solved = sum(1 for st in rows["cpsat_status"] if st in ("optimal", "feasible"))
-        table: dict[str, list] = {name: rows[name] for name in ("random", "greedy", "ect")}
-        table[f"CP-SAT offline, replayed ({base['time_limit']:g} s; {solved}/{len(rows['cpsat'])} solved)"] = rows["cpsat"]
-        table["CP-SAT lower bound"] = [b for b in rows["cpsat_lower_bound"] if b is not None]
-        runs = sorted(RESULTS.glob("ppo-*.json"))
-        for path in runs:
-            ppo = json.loads(path.read_text())
-            belongs = ppo["config"] == env_config or (env_config == "distances" and ppo["config"] == "projections")
-            if not belongs:
-                continue
-            extra = " + projections" if ppo["config"] == "projections" else ""
-            label = (f"MaskablePPO{extra}, {ppo.get('reward', 'makespan')} reward "
-                     f"({ppo['timesteps'] // 1000}k steps, {ppo['seconds'] / 60:.0f} min)")
-            table[label] = ppo["test_makespans"]
-            _curves(plt, ppo, rows, path.stem.removeprefix("ppo-"))
-        for name, values in table.items():
-            a = np.asarray(values, dtype=float)
-            lines.append(f"| {env_config} | {name} | {a.mean():.1f} | {a.std(ddof=1):.1f} | {a.min():.0f} | {a.max():.0f} | "
-                         f"{100 * (a.mean() - greedy) / greedy:+.1f} % |")
-    table_text = "\n".join(lines)
-    text = DOC.read_text(encoding="utf-8")
-    start, end = "<!-- results:start -->", "<!-- results:end -->"
-    if start in text and end in text:
-        head, rest = text.split(start, 1)
-        _, tail = rest.split(end, 1)
-        DOC.write_text(f"{head}{start}\n{table_text}\n{end}{tail}", encoding="utf-8")
-    print(table_text)
-
-
-def _curves(plt, ppo: dict, rows: dict, name: str) -> None:
-    """Training reward and makespan per episode, with the baselines' test means."""
-    curve = np.asarray(ppo["curve"], dtype=float)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
-    window = max(1, len(curve) // 50)
-    for ax, column, label in ((axes[0], 1, "episode return"), (axes[1], 2, "makespan (steps)")):
-        ax.plot(curve[:, 0], curve[:, column], color="0.8", linewidth=0.5)
-        smooth = np.convolve(curve[:, column], np.ones(window) / window, mode="valid")
-        ax.plot(curve[window - 1:, 0], smooth, color="C0", label=f"MaskablePPO ({window}-episode mean)")
-        ax.set_xlabel("timesteps")
-        ax.set_ylabel(label)
-    for baseline, color in (("random", "C3"), ("greedy", "C1"), ("ect", "C2"), ("cpsat", "C4")):
-        axes[1].axhline(np.mean(rows[baseline]), color=color, linestyle="--", label=f"{baseline} (test mean)")
-    axes[1].legend(fontsize=7)
-    axes[0].legend(fontsize=7)
-    fig.suptitle(f"MaskablePPO on the paper's scenario: {name} ({ppo.get('reward', 'makespan')} reward)")
-    fig.tight_layout()
-    fig.savefig(IMG / f"rl-{name}.png", dpi=110)
-    plt.close(fig)
+    out = {}
+    spec = env_spec("ppo", True, "step", "expanded", "paper")
+    for envs, vec in ((1, "dummy"), (2, "dummy"), (2, "subproc")):
+        tmp = RESULTS / "bench"
+        data = train(spec, steps, 0, envs, vec, out=tmp, evaluate_on=[])
+        out[f"ppo {envs} env(s), {vec}"] = data["steps_per_second"]
+    for cls in (gymnasium.vector.SyncVectorEnv, gymnasium.vector.AsyncVectorEnv):
+        venv = cls([partial(build_env, spec) for _ in range(2)])
+        venv.reset(seed=0)
+        venv.action_space.seed(0)
+        t = time.perf_counter()
+        for _ in range(steps // 2):
+            venv.step(venv.action_space.sample())
+        out[f"random actions, gymnasium {cls.__name__} x2"] = round(steps / (time.perf_counter() - t), 1)
+        venv.close()
+    print(json.dumps(out, indent=1))
+    (RESULTS / "bench-vec.json").write_text(json.dumps(out, indent=1))
+    return out
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("train")
-    p.add_argument("--config", choices=list(CONFIGS), required=True)
-    p.add_argument("--minutes", type=float, default=10.0)
-    p.add_argument("--steps", type=int, default=2_000_000)
+    p.add_argument("--algo", choices=ALGOS, default="ppo")
+    p.add_argument("--query", choices=("step", "event"), default="step")
+    p.add_argument("--reward", choices=("expanded", "base", "makespan"), default="expanded")
+    p.add_argument("--state", choices=("paper", "full"), default="paper")
+    p.add_argument("--no-distances", dest="distances", action="store_false")
+    p.add_argument("--steps", type=int, default=200_000)
+    p.add_argument("--minutes", type=float, default=1e9, help="a wall-clock cap as well")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--reward", choices=list(REWARDS), default="makespan")
+    p.add_argument("--envs", type=int, default=2)
+    p.add_argument("--vec", choices=("subproc", "dummy"), default="subproc")
+    p.add_argument("--projects", default="0..99", help="test projects to evaluate on afterwards")
+    p = sub.add_parser("evaluate")
+    p.add_argument("model", type=Path)
+    p.add_argument("--projects", default="0..99")
     p = sub.add_parser("baselines")
-    p.add_argument("--time-limit", type=float, default=5.0)
-    p.add_argument("--config", choices=["no-distances", "distances"], action="append")
+    p.add_argument("--cpsat-offline", type=float, default=3.0, help="seconds per project (0: skip)")
+    p.add_argument("--cpsat-window", type=float, default=0.5, help="seconds per decision (0: skip)")
+    p.add_argument("--projects", default="0..99")
+    p.add_argument("--only", choices=("dist", "nodist"))
+    p = sub.add_parser("bench-vec")
+    p.add_argument("--steps", type=int, default=20_000)
     sub.add_parser("report")
-    p = sub.add_parser("all")
-    p.add_argument("--minutes", type=float, default=10.0)
-    p.add_argument("--time-limit", type=float, default=5.0)
     args = parser.parse_args()
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
     if args.command == "train":
-        train(args.config, args.minutes, args.steps, args.seed, args.reward)
+        spec = env_spec(args.algo, args.distances, args.query, args.reward, args.state)
+        train(spec, args.steps, args.seed, args.envs, args.vec, args.minutes, evaluate_on=parse_range(args.projects))
+    elif args.command == "evaluate":
+        evaluate(args.model, parse_range(args.projects))
     elif args.command == "baselines":
-        baselines(args.time_limit, args.config or ("no-distances", "distances"))
-    elif args.command == "report":
-        report()
+        for distances in (True, False):
+            if args.only and args.only != ("dist" if distances else "nodist"):
+                continue
+            baselines(distances, args.cpsat_offline, args.cpsat_window, parse_range(args.projects))
+    elif args.command == "bench-vec":
+        bench_vec(args.steps)
     else:
-        baselines(args.time_limit)
-        for config in ("no-distances", "distances"):
-            train(config, args.minutes, 2_000_000)
+        from report import report
+
         report()
 
 
