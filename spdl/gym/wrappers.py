@@ -30,14 +30,22 @@ the tick's own reward (eq. 6's queue term) is the only cost.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+if TYPE_CHECKING:
+    from spdl.gym.env import AssemblyEnv
+
 #: reward scales used in the experiment (the paper gives none; PPO's value function wants O(1) returns)
 REWARD_SCALES = {"base": 0.001, "expanded": 0.001, "makespan": 0.01, "sparse": 0.01}
+
+
+def _assembly(env: gym.Env) -> AssemblyEnv:
+    """The :class:`~spdl.gym.env.AssemblyEnv` under ``env``'s wrappers (to the type checker)."""
+    return cast("AssemblyEnv", env.unwrapped)
 
 
 class ContinuousActions(gym.ActionWrapper):
@@ -45,7 +53,7 @@ class ContinuousActions(gym.ActionWrapper):
 
     def __init__(self, env: gym.Env, valid_only: bool = True):
         super().__init__(env)
-        n = int(env.unwrapped.n_actions)
+        n = int(_assembly(env).n_actions)
         self.valid_only = valid_only
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
 
@@ -53,19 +61,19 @@ class ContinuousActions(gym.ActionWrapper):
         scores = np.asarray(action, dtype=np.float64).reshape(-1)
         scores = np.where(np.isfinite(scores), scores, -np.inf)
         if self.valid_only:
-            mask = self.env.unwrapped.action_masks()
+            mask = _assembly(self.env).action_masks()
             scores = np.where(mask, scores, -np.inf)
             if not np.isfinite(scores).any():  # every valid score was NaN: the first valid action
                 return int(np.flatnonzero(mask)[0])
         return int(np.argmax(scores))
 
     def action_masks(self) -> np.ndarray:
-        return self.env.unwrapped.action_masks()
+        return _assembly(self.env).action_masks()
 
 
 def paper_state_indices(env: gym.Env) -> np.ndarray:
     """Indices of the paper's state in the env's flat observation (docs/backends/gym.md's layout)."""
-    base = env.unwrapped
+    base = _assembly(env)
     if base.observation_kind != "flat":
         raise ValueError("PaperState needs observation='flat'")
     obs = base._obs
@@ -98,7 +106,7 @@ class PaperState(gym.ObservationWrapper):
         return np.asarray(observation, dtype=np.float32)[self.indices]
 
     def action_masks(self) -> np.ndarray:
-        return self.env.unwrapped.action_masks()
+        return _assembly(self.env).action_masks()
 
 
 def paper_env(model: Any, *, distances: bool = True, reward: str = "expanded", query: str = "step",
@@ -146,4 +154,4 @@ class SampledProjects(gym.Wrapper):
         return self.env.reset(seed=seed, options=options)
 
     def action_masks(self) -> np.ndarray:
-        return self.env.unwrapped.action_masks()
+        return _assembly(self.env).action_masks()
