@@ -68,7 +68,7 @@ def routing(instance: Instance, seconds: float) -> list[list[int]]:
     manager = pywrapcp.RoutingIndexManager(n + len(robots) + 1, len(robots), starts, [end] * len(robots))
     model = pywrapcp.RoutingModel(manager)
     callbacks = []
-    for v, r in enumerate(robots):
+    for r in robots:
         loc0 = instance.robots[r].location
 
         def transit(i, j, r=r, loc0=loc0):

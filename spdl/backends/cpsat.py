@@ -513,9 +513,9 @@ class _Tracker:
             if self.best is not None and value >= self.best - 1e-9:
                 return
             self.best, self.best_at = value, self.budget.elapsed()
+            self._emit()
             if self.options.on_solution is not None:
                 self.options.on_solution(self.best_at, value)
-            self._emit()
 
     def bounded(self, value: float | None) -> None:
         with self.lock:
@@ -711,7 +711,8 @@ def _race(model: ir.Model, c: Compiled, instance: Instance, options: Options, bu
         out["code"] = code
         if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             out["solution"] = _read(c, solver)
-            out["bound"] = solver.best_objective_bound * scale
+        if code in (cp_model.OPTIMAL, cp_model.FEASIBLE, cp_model.UNKNOWN) and math.isfinite(solver.best_objective_bound):
+            out["bound"] = solver.best_objective_bound * scale  # a proven bound even when nothing was reported
         if code in (cp_model.OPTIMAL, cp_model.INFEASIBLE, cp_model.MODEL_INVALID):
             proven.set()
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 import time
@@ -52,18 +53,14 @@ def cmd_solve(args) -> int:
     if loaded is None:
         return EXIT_ERRORS
     model, sources, snapshot = loaded
-    progress = None
-    if args.format == "text":
-        started = time.perf_counter()
-        criterion = (args.objective or list(model.objective) or ["makespan"])[0]
-
-        def progress(seconds: float, value: float) -> None:
-            message(f"{time.perf_counter() - started:7.2f} s  {criterion} {num(value)}")
-            stderr().flush()
-
+    if args.map is not None:
+        _check_gantt(args.map, option="--map")
+    criterion = (args.objective or list(model.objective) or ["makespan"])[0]
+    reporter = _Reporter(criterion, live=args.format == "text", log=args.log)
     try:
-        schedule = api.solve(model, args.method, time_limit=args.time_limit, workers=args.workers, seed=args.seed,
-                             duration=args.duration, objective=args.objective, on_solution=progress)
+        with reporter:
+            schedule = api.solve(model, args.method, time_limit=args.time_limit, workers=args.workers, seed=args.seed,
+                                 duration=args.duration, objective=args.objective, on_solution=reporter)
     except api.ArgumentError as failure:
         raise UsageError(str(failure)) from None
     except api.InvalidScheduleError as failure:
@@ -74,8 +71,8 @@ def cmd_solve(args) -> int:
     except SpdlError as failure:  # infeasible, no schedule within the limit, nothing to schedule: say why
         report(args, failure.diagnostics, sources)
         return EXIT_ERRORS
-    if snapshot is not None and not schedule.time:
-        schedule = schedule.model_copy(update={"time": snapshot.time})
+    if snapshot is not None and not schedule.snapshot_time:
+        schedule = schedule.model_copy(update={"snapshot_time": snapshot.time})
     if args.format == "json":
         sys.stdout.write(schedule.model_dump_json(indent=2) + "\n")
         sys.stdout.flush()
@@ -85,7 +82,84 @@ def cmd_solve(args) -> int:
         Output(args.output).write_text(schedule.model_dump_json(indent=2))
     if args.gantt is not None:
         _write_gantt(model, schedule, args.gantt)
+    if args.map is not None:
+        _write_gantt(model, schedule, args.map, kind="map")
     return EXIT_OK
+
+
+class _Reporter:
+    """Live progress of a solve: on a terminal a rich status line (elapsed, best, bound, gap, phase), elsewhere
+    a line per improvement on standard error; with ``--log FILE`` every event as a JSON line. It is the solve's
+    ``on_solution`` callback, and CP-SAT also finds its ``progress`` method (phases and bounds)."""
+
+    def __init__(self, criterion: str, live: bool, log: str | None):
+        self.criterion, self.live, self.log_path = criterion, live, log
+        self.started = time.perf_counter()
+        self.best = self.bound = None
+        self.phase = "compile"
+        self.log = None
+        self.status = None
+        self.seen_progress = False
+
+    def __enter__(self):
+        if self.log_path is not None:
+            try:
+                self.log = open(self.log_path, "w", encoding="utf-8")  # noqa: SIM115 (closed in __exit__)
+            except OSError as failure:
+                raise CommandFailed(f"cannot write {self.log_path}: {reason(failure)}") from None
+        if self.live and stderr().isatty():
+            from rich.console import Console
+            from rich.live import Live
+
+            self.status = Live(self._line(), console=Console(file=stderr()), refresh_per_second=4, transient=False,
+                               get_renderable=self._line)
+            self.status.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.status is not None:
+            self.status.stop()
+        if self.log is not None:
+            self.log.close()
+
+    def _line(self):
+        from rich.text import Text
+
+        gap = None
+        if self.best is not None and self.bound is not None and self.best:
+            gap = max(0.0, (self.best - self.bound) / abs(self.best))
+        parts = [f"{time.perf_counter() - self.started:6.1f} s", f"best {num(self.best) if self.best is not None else '-'}",
+                 f"bound {num(self.bound) if self.bound is not None else '-'}",
+                 f"gap {gap * 100:.1f} %" if gap is not None else "gap -", self.phase]
+        return Text("  ".join(parts), style="dim")
+
+    def _write(self, seconds: float) -> None:
+        if self.log is not None:
+            gap = None
+            if self.best is not None and self.bound is not None and self.best:
+                gap = max(0.0, (self.best - self.bound) / abs(self.best))
+            self.log.write(json.dumps({"time": round(seconds, 4), "objective": self.best, "bound": self.bound,
+                                       "gap": gap, "phase": self.phase}) + "\n")
+            self.log.flush()
+
+    def __call__(self, seconds: float, value: float) -> None:  # on_solution: every method that reports
+        if self.seen_progress:
+            return
+        self.best = value
+        self._write(seconds)
+        if self.live and self.status is None:
+            message(f"{time.perf_counter() - self.started:7.2f} s  {self.criterion} {num(value)}")
+            stderr().flush()
+
+    def progress(self, event) -> None:  # spdl.backends.cpsat.Progress: improvements, bounds and phases
+        self.seen_progress = True
+        improved = event.objective is not None and event.objective != self.best
+        self.best, self.bound, self.phase = event.objective, event.bound, event.phase
+        self._write(event.elapsed)
+        if self.live and self.status is None and improved:
+            message(f"{event.elapsed:7.2f} s  {self.criterion} {num(event.objective)}"
+                    + (f"  bound {num(event.bound)}" if event.bound is not None else ""))
+            stderr().flush()
 
 
 def _print_schedule(args, model, schedule) -> None:
@@ -114,27 +188,32 @@ def _print_schedule(args, model, schedule) -> None:
     facts.append(("method", schedule.method or args.method))
     if schedule.duration != "mean":
         facts.append(("durations", f"{schedule.duration} of each distribution"))
-    if schedule.time:
-        facts.append(("from", f"{num(schedule.time)} {unit} (the snapshot's time)"))
+    if schedule.snapshot_time:
+        facts.append(("from", f"{num(schedule.snapshot_time)} {unit} (the snapshot's time)"))
+    if schedule.solve_seconds is not None:
+        best = f", best found after {schedule.best_seconds:.2f} s" if schedule.best_seconds is not None else ""
+        compiled = f" (compiling {schedule.compile_seconds:.2f} s)" if schedule.compile_seconds is not None else ""
+        facts.append(("solve time", f"{schedule.solve_seconds:.2f} s{compiled}{best}"))
     rounding = Timing(model, schedule.duration, schedule.tick).rounding
     if rounding > 1e-9:
         facts.append(("note", rounding_text(rounding, schedule.tick, unit)))
     print_table(args, None, ("", ""), facts, header=False)
 
 
-def _check_gantt(path: str) -> None:
+def _check_gantt(path: str, option: str = "--gantt") -> None:
     import importlib.util
 
-    check_output_path(path, GANTT_SUFFIXES, option="--gantt", what="a")
+    check_output_path(path, GANTT_SUFFIXES, option=option, what="a")
     if importlib.util.find_spec("matplotlib") is None:
-        raise CommandFailed("the Gantt chart needs matplotlib: pip install 'spdl[plot]'")
+        what = "the Gantt chart" if option == "--gantt" else "the map"
+        raise CommandFailed(f"{what} needs matplotlib: pip install 'spdl[plot]'")
 
 
-def _write_gantt(model, schedule, path: str) -> None:
-    from spdl.scheduling.gantt import plot_gantt
+def _write_gantt(model, schedule, path: str, kind: str = "gantt") -> None:
+    from spdl.scheduling.gantt import plot_gantt, plot_map
 
     try:
-        plot_gantt(model, schedule, path)
+        (plot_map if kind == "map" else plot_gantt)(model, schedule, path)
     except RuntimeError as failure:  # matplotlib is missing
         raise CommandFailed(str(failure)) from None
     except ValueError as failure:
@@ -245,6 +324,10 @@ def add_commands(command) -> None:
                    help="text (a table, default) or json (the schedule as JSON) on standard output")
     p.add_argument("-o", "--output", metavar="SCHEDULE.json", help="also write the schedule as JSON here")
     p.add_argument("--gantt", metavar="CHART", help="also draw a Gantt chart: a .png or .svg file (needs matplotlib)")
+    p.add_argument("--map", metavar="ROUTES", help="also draw the robots' routes on the plane: a .png or .svg file "
+                                                   "(needs matplotlib; the model's jobs need places)")
+    p.add_argument("--log", metavar="FILE", help="write the solve's progress as JSON lines (time, objective, bound, "
+                                                 "gap, phase) to FILE")
 
     p = command("verify", cmd_verify, "check a schedule against a model",
                 "Check that a schedule (JSON, as `spdl solve -o` writes) is valid for a model: every job once, "

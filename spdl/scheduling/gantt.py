@@ -27,7 +27,7 @@ from spdl import ir
 from spdl.scheduling.schedule import Schedule, ScheduledJob
 from spdl.semantics.timing import Timing
 
-__all__ = ["plot_gantt"]
+__all__ = ["plot_gantt", "plot_map"]
 
 FORMATS = {".png": "png", ".svg": "svg"}
 MISSING = "the Gantt chart needs matplotlib: pip install 'spdl[plot]'"
@@ -210,3 +210,84 @@ def _ink(rgb: tuple[float, float, float]) -> str:
     """Black or white text, whichever reads better on a colour."""
     r, g, b = rgb
     return "black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white"
+
+
+def plot_map(model: ir.Model, schedule: Schedule, path: str | Path, *, title: str | None = None) -> Path:
+    """Draw each robot's route on the plane into ``path`` (``.png`` or ``.svg``): the model's points, the
+    jobs where they are done, and per robot (one colour each) arrows from its start through its jobs in
+    the order it does them (a job that ends elsewhere, a move, adds the leg to its goal). Only the first
+    two coordinates are drawn; a model with no places raises ``ValueError``."""
+    from spdl.semantics.instance import Instance
+
+    path = Path(path)
+    fmt = FORMATS.get(path.suffix.lower())
+    if fmt is None:
+        raise ValueError(f"cannot write a map as `{path.suffix or path.name}`: use a .png or .svg file")
+    try:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        from matplotlib.lines import Line2D
+    except ImportError:
+        raise RuntimeError(MISSING.replace("Gantt chart", "map")) from None
+    instance = Instance(model, schedule.duration, tick=schedule.tick)
+    table = instance.locations.table
+
+    def xy(loc_id: int) -> tuple[float, float] | None:
+        loc = table[loc_id]
+        if loc is None or not loc.coords:
+            return None
+        coords = [*loc.coords, 0.0]
+        return float(coords[0]), float(coords[1])
+
+    specs = {s.name: s for s in instance.jobs}
+    placed = [p for p in (xy(s.start) for s in instance.jobs) if p is not None]
+    if not placed:
+        raise ValueError("the model's jobs have no places: there is no map to draw")
+    fig = Figure(figsize=(7.5, 6.5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for point in model.points:
+        if len(point.location) >= 2:
+            px, py = point.location[0], point.location[1]
+            ax.plot(px, py, marker="s", color="0.6", markersize=5, zorder=2)
+            ax.annotate(point.name, (px, py), fontsize=FONT, color="0.4", xytext=(3, 3), textcoords="offset points")
+    ax.scatter([p[0] for p in placed], [p[1] for p in placed], s=14, color="0.75", zorder=2, linewidths=0)
+    cmap = ["tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive",
+            "tab:cyan", "tab:gray"]
+    handles = []
+    by_robot: dict[str, list[ScheduledJob]] = {}
+    for e in schedule.jobs:
+        for robot in dict.fromkeys(e.robots.values()):
+            by_robot.setdefault(robot, []).append(e)
+    for i, robot in enumerate(r.name for r in instance.robot_objs):
+        colour = cmap[i % len(cmap)]
+        start = instance.robots[instance.robot_index[robot]]
+        where = xy(start.location)
+        if where is not None:
+            ax.plot(*where, marker="o", color=colour, markersize=8, markeredgecolor="black", zorder=4)
+        for e in sorted(by_robot.get(robot, []), key=lambda e: (e.start, e.end)):
+            spec = specs.get(e.job)
+            if spec is None:
+                continue
+            for target in (xy(spec.start), xy(spec.end)):
+                if target is None:
+                    continue
+                if where is not None and target != where:
+                    ax.annotate("", xy=target, xytext=where, zorder=3,
+                                arrowprops={"arrowstyle": "-|>", "color": colour, "linewidth": 1.0,
+                                            "shrinkA": 2, "shrinkB": 2, "mutation_scale": 8})
+                where = target
+            here = xy(spec.start)
+            if here is not None:
+                ax.plot(*here, marker=".", color=colour, markersize=6, zorder=4)
+        handles.append(Line2D([], [], color=colour, marker="o", linewidth=1.0, label=f"{robot} ({len(by_robot.get(robot, []))} jobs)"))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel(f"x ({model.units.distance})")
+    ax.set_ylabel(f"y ({model.units.distance})")
+    ax.grid(color="0.93", linewidth=0.6, zorder=0)
+    ax.set_axisbelow(True)
+    makespan = schedule.makespan if schedule.makespan is not None else max((e.end for e in schedule.jobs), default=0.0)
+    ax.set_title(title or _title(model, schedule, makespan), fontsize=10)
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    fig.savefig(path, format=fmt, bbox_inches="tight")
+    return path
