@@ -172,9 +172,11 @@ def paper(seeds: int, seconds: float, workers: int, peers: list[str]) -> dict:
     print(f"\nThe paper's projects: {seeds} seeds, {seconds:g} s, {workers} workers")
     summary = {}
     for name, values in rows.items():
-        mean = statistics.mean(values)
+        found = [v for v in values if v == v]  # NaN: the peer found no schedule in time
+        mean = statistics.mean(found) if len(found) == len(values) else float("nan")
         summary[name] = mean
-        print(f"{name:<20} mean {mean:8.2f}  std {statistics.pstdev(values):6.2f}")
+        spread = statistics.pstdev(found) if found else float("nan")
+        print(f"{name:<20} mean {mean:8.2f}  std {spread:6.2f}  ({len(found)}/{len(values)} solved)")
     for name in peers:
         if summary.get(name) == summary.get(name):  # not NaN
             print(f"spdl / {name}: {summary['spdl'] / summary[name]:.3f}")
