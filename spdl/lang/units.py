@@ -68,6 +68,7 @@ def dimension_name(dim: Dim | None) -> str:
     }
     if dim in names:
         return names[dim]
+    assert dim is not None  # (None, a plain number, is named above)
     parts = [f"{n}^{e}" for n, e in zip(BASE_DIMENSIONS, dim, strict=True) if e]
     return "a quantity of dimension " + "·".join(parts)
 
