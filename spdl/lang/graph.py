@@ -79,9 +79,9 @@ def to_dot(model: ir.Model) -> str:
             arcs.append(key)
     for source, target in arcs:
         line = f"    {quote(source)} -> {quote(target)}"
-        ops = continued.get((source, target))
-        if ops:
-            line += f" [{CONTINUITY_STYLE}, label={quote(', '.join(ops))}]"
+        carried = continued.get((source, target))
+        if carried:
+            line += f" [{CONTINUITY_STYLE}, label={quote(', '.join(carried))}]"
         out.append(line + ";")
     for (source, target), ops in continued.items():
         if (source, target) not in seen:
