@@ -448,7 +448,7 @@ class Lowerer:
         return ir.Ability(operation=operation, duration=duration, minor=minor, major=major, energy=energy)
 
     def _plans(self, d: FlatDecl) -> list[ir.Plan]:
-        plans = []
+        plans: list[ir.Plan] = []
         names: set[str] = set()
         for item in d.items:
             if not isinstance(item, FlatPlan):
