@@ -30,7 +30,7 @@ import json
 import os
 import unicodedata
 from collections.abc import Iterable, Mapping
-from typing import TextIO
+from typing import Any, TextIO
 from urllib.parse import quote
 
 from rich.cells import cell_len
@@ -242,7 +242,8 @@ def sarif_log(diagnostics: Iterable[Diagnostic], version: str | None = None) -> 
     if version is None:
         from spdl import __version__ as version
     diagnostics = list(diagnostics)
-    rules, index = [], {}
+    rules: list[dict[str, Any]] = []
+    index: dict[str, int] = {}
 
     def rule(code: str, level: str) -> int:
         if code not in index:
