@@ -260,6 +260,7 @@ def read_fjsp(text: str, name: str = "fjsp", filename: str | None = None) -> Ins
                 tok = cursor.peek()
                 machine = cursor.take(f"a machine of job {j}, operation {o} (machines are 1 to {m})", 1, m)
                 if any(machine == other for other, _ in alternatives):
+                    assert tok is not None  # (take() read it)
                     raise reader.at(tok, f"machine {machine} is listed twice for job {j}, operation {o}")
                 alternatives.append((machine, cursor.take(f"the time of job {j}, operation {o} on machine {machine}", 0, cap=MAX_TIME)))
             operations.append(alternatives)
