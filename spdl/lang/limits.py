@@ -13,6 +13,7 @@ ticks, against a limit. ``spdl check`` runs it with :data:`MAX_TICKS`
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Iterator
 
@@ -175,17 +176,17 @@ def _extent(model: ir.Model) -> tuple[float, Span | None]:
                 far = (abs(c), where())
 
     for p in model.points:
-        add(p.location, lambda p=p: model.span_of("point", p.name, "at"))
+        add(p.location, functools.partial(model.span_of, "point", p.name, "at"))
     for c in model.components:
         for key, loc in (("start", c.start), ("goal", c.goal)):
-            add(loc.coords if loc else None, lambda c=c, key=key: model.span_of("component", c.name, key))
+            add(loc.coords if loc else None, functools.partial(model.span_of, "component", c.name, key))
     for j in model.joints:
-        add(j.location.coords if j.location else None, lambda j=j: model.span_of("joint", j.name, "at"))
+        add(j.location.coords if j.location else None, functools.partial(model.span_of, "joint", j.name, "at"))
     for r in model.robots:
-        add(r.location.coords if r.location else None, lambda r=r: model.span_of("robot", r.name, "at"))
+        add(r.location.coords if r.location else None, functools.partial(model.span_of, "robot", r.name, "at"))
     for job in model.jobs:
         for loc in (job.start, job.end):
-            add(loc.coords if loc else None, lambda job=job: model.span_of("job", job.name))
+            add(loc.coords if loc else None, functools.partial(model.span_of, "job", job.name))
     try:
         if model.metric == "manhattan":
             extent = math.fsum(h - lo for lo, h in zip(low, high, strict=True))
