@@ -13,6 +13,7 @@ import difflib
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 from spdl import distributions
 from spdl.diagnostics import Span
@@ -114,7 +115,8 @@ class ListV:
     span: Span | None = None
     size: int = field(default=1, init=False, compare=False, repr=False)
 
-    __post_init__ = _sized
+    def __post_init__(self) -> None:
+        _sized(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,7 +125,8 @@ class TupleV:
     span: Span | None = None
     size: int = field(default=1, init=False, compare=False, repr=False)
 
-    __post_init__ = _sized
+    def __post_init__(self) -> None:
+        _sized(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,7 +135,8 @@ class TableV:
     span: Span | None = None
     size: int = field(default=1, init=False, compare=False, repr=False)
 
-    __post_init__ = _sized
+    def __post_init__(self) -> None:
+        _sized(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,7 +149,8 @@ class CallV:
     span: Span | None = None
     size: int = field(default=1, init=False, compare=False, repr=False)
 
-    __post_init__ = _sized
+    def __post_init__(self) -> None:
+        _sized(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -480,8 +485,9 @@ def _respan(value: Value, span: Span) -> Value:
         return value
 
 
-def _norm(dim: Dim | None) -> Dim | None:
-    return None if dim is None or dim == NONE else dim
+def _norm(dim: tuple[int, ...] | None) -> Dim | None:
+    # (a dimension always has the four base exponents: one built by arithmetic on them is a Dim)
+    return None if dim is None or dim == NONE else cast(Dim, dim)
 
 
 def _combine(a: Dim | None, b: Dim | None, sign: int) -> Dim | None:
