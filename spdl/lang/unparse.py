@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Sequence
 
 from spdl import ir
 from spdl.diagnostics import Span
@@ -173,7 +174,8 @@ class _Builder:
         m = self.m
         self.model_decl()
         self.operations()
-        for kind, decls in (
+        groups: tuple[tuple[str, Sequence[ir.Point | ir.Component | ir.Joint | ir.Robot | ir.Job | ir.Template
+                                          | ir.Scenario]], ...] = (
             ("point", m.points),
             ("component", m.components),
             ("joint", m.joints),
@@ -181,7 +183,8 @@ class _Builder:
             ("job", m.jobs),
             ("template", m.templates),
             ("scenario", m.scenarios),
-        ):
+        )
+        for kind, decls in groups:
             if decls:
                 self.gap()
             for i, d in enumerate(decls):
@@ -214,7 +217,7 @@ class _Builder:
         if m.metric != "euclidean":
             settings.append(("metric", self.word(m.metric)))
         if list(m.objective) != ["makespan"]:
-            objective = [self.word(o) for o in m.objective]
+            objective: list[ast.Expr] = [self.word(o) for o in m.objective]
             settings.append(("objective", objective[0] if len(objective) == 1 else ast.ListExpr(objective, self.sp())))
         if m.name is None and m.doc is None and not units and not settings:
             return
