@@ -369,6 +369,7 @@ class _Formatter:
         if isinstance(node, ast.If):
             return self.if_stmt(node, comments, depth)
         if isinstance(node, _BLOCK_STATEMENTS) and not (isinstance(node, ast.Decl) and not node.has_body):
+            body: list
             if isinstance(node, ast.Decl):
                 head, after, body = f"{node.kind} {format_expr(node.name)}", _end(node.name.span), node.items
             elif isinstance(node, ast.ModelDecl):
@@ -378,6 +379,7 @@ class _Formatter:
             elif isinstance(node, ast.State):
                 head, after, body = "state", (node.span.line, node.span.column + 5), node.items
             else:
+                assert isinstance(node, ast.For)  # (an `if` is formatted above)
                 head, after, body = f"for {node.var} in {_iterable(node.iterable)}", _end(node.iterable.span), node.body
             hoisted, inner = self.split(comments, after)
             return hoisted, self.braced(head, body, inner, depth)
@@ -444,6 +446,7 @@ class _Formatter:
                 else:
                     body_comments.extend(c for c in pending if _pos(c.span) < opening)
                     else_body = [c for c in pending if _pos(c.span) > opening]
+            assert current.otherwise is not None  # (checked above)
             parts.append(("else", current.otherwise, else_body))
             break
 
