@@ -35,12 +35,15 @@ class Compilation:
 
 
 def compile_source(text: str, filename: str = "<input>", read=None, *,
-                   include_path: Sequence[str | os.PathLike[str]] | None = None, max_bytes: int | None = None) -> Compilation:
+                   include_path: Sequence[str | os.PathLike[str]] | None = None, max_bytes: int | None = None,
+                   params: dict[str, str] | None = None) -> Compilation:
     """The front end on ``text``. Includes may read ``.spd`` files below the folder of ``filename``
     (standard input: the working directory) and below ``include_path``; ``max_bytes`` caps all
-    sources together (default 16 MiB or ``$SPDL_MAX_SOURCE_BYTES``)."""
+    sources together (default 16 MiB or ``$SPDL_MAX_SOURCE_BYTES``). ``params`` overrides top-level
+    ``param`` declarations (``{"n_arms": "3", "speed": "0.5 m/s"}``: .spd values, as ``-D`` gives them;
+    a bad one is a diagnostic located in the pseudo-file ``<-D NAME>``)."""
     with gc_paused():
-        expanded = expand(text, filename, read, include_path, max_bytes)
+        expanded = expand(text, filename, read, include_path, max_bytes, params)
         diagnostics = list(expanded.diagnostics)
         model, lowering = lower(expanded)
         diagnostics += lowering

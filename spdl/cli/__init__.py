@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--color", choices=("auto", "always", "never"), default=argparse.SUPPRESS,
                         help="colour diagnostics: auto (only on a terminal, default), always, never")
+    common.add_argument("-D", "--define", action="append", metavar="NAME=VALUE", default=argparse.SUPPRESS,
+                        help="override a top-level `param` of the model with an .spd value (repeatable; "
+                             "commands that read one model)")
 
     def command(name: str, func: Callable[[argparse.Namespace], int], help: str, description: str):
         # typeshed types `parents` as the subparsers' parser_class; argparse takes any ArgumentParser

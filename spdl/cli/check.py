@@ -15,6 +15,7 @@ from spdl.cli.common import (
     Output,
     compile_text,
     compiled_model,
+    defines,
     error,
     has_errors,
     message,
@@ -42,7 +43,7 @@ def cmd_check(args) -> int:
         if source.text is None:
             diagnostics += source.diagnostics
             continue
-        compilation, found = compile_text(source)
+        compilation, found = compile_text(source, defines(args))
         sources.update(found)
         diagnostics += compilation.diagnostics
     failed = has_errors(diagnostics)

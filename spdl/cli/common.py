@@ -97,12 +97,30 @@ def sources_of(compilation, source: Source) -> dict[str, str]:
     return sources
 
 
-def compile_text(source: Source):
-    """The front end on one source: ``(compilation, sources)``."""
+def compile_text(source: Source, params: dict[str, str] | None = None):
+    """The front end on one source (with ``-D`` parameter overrides): ``(compilation, sources)``."""
     from spdl import api
+    from spdl.lang.expand import override_file, override_source
 
-    compilation = api.compile_source(source.text or "", source.name)
-    return compilation, sources_of(compilation, source)
+    compilation = api.compile_source(source.text or "", source.name, params=params)
+    sources = sources_of(compilation, source)
+    for name, value in (params or {}).items():
+        sources[override_file(name)] = override_source(name, value)
+    return compilation, sources
+
+
+def defines(args) -> dict[str, str] | None:
+    """``-D NAME=VALUE`` options as a mapping (the last of a name wins); a malformed one is a usage error."""
+    given = getattr(args, "define", None)
+    if not given:
+        return None
+    out: dict[str, str] = {}
+    for text in given:
+        name, sep, value = text.partition("=")
+        if not sep or not name.strip().isidentifier() or not value.strip():
+            raise UsageError(f"-D takes NAME=VALUE (a parameter of the model and an .spd value), not `{text}`")
+        out[name.strip()] = value.strip()
+    return out
 
 
 # ----------------------------------------------------------------- models
@@ -113,7 +131,7 @@ def load_model(args, arg: str):
     if source.text is None:
         report(args, source.diagnostics, {})
         return None
-    compilation, sources = compile_text(source)
+    compilation, sources = compile_text(source, defines(args))
     report(args, compilation.diagnostics, sources)
     if not compilation.ok:
         return None

@@ -16,6 +16,7 @@ all sources together, so a hostile input is refused in seconds.
 
 from __future__ import annotations
 
+import difflib
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -185,7 +186,7 @@ class _Docs:
 
 class Expander:
     def __init__(self, read=None, include_path: Sequence[str | os.PathLike[str]] | None = None,
-                 max_bytes: int | None = None):
+                 max_bytes: int | None = None, params: dict[str, str] | None = None):
         #: a custom reader (the language server's open buffers) or the guarded default
         self.custom_read = read is not None
         self.read = read or self._read_disk
@@ -198,6 +199,9 @@ class Expander:
         self.param_spans: dict[Span, str] = {}
         self.included_once: set[tuple[str, str | None]] = set()
         self._costs: dict[int, int] = {}
+        #: ``-D NAME=VALUE``: top-level parameters whose value is given from outside (see :func:`override_source`)
+        self.params = dict(params or {})
+        self.overrides: dict[str, object] = {}
 
     # files ---------------------------------------------------------------
     def run(self, text: str, path: str) -> Expanded:
@@ -206,8 +210,10 @@ class Expander:
         root = self._load(text, path)
         self._collect_units(root, [path])
         self.evaluator = Evaluator(self.out.units)
+        self._parse_overrides()
         env = Env()
         self._walk(root.statements, env, root, [path], {})
+        self._unknown_overrides(env)
         if any(d.is_error for d in self.out.diagnostics):
             # an error often removes a use or a declaration: no cascade of warnings
             return self.out
@@ -394,8 +400,11 @@ class Expander:
                 first = env.spans[-1].get(s.name)
                 self._diag("E102", f"parameter `{s.name}` is declared twice", s.name_span,
                            notes=[f"first declared at {first}"] if first else None)
+            value = s.value
+            if s.name in self.overrides and len(env.scopes) == 1 and not loop:
+                value = self.overrides.pop(s.name)  # -D NAME=VALUE, evaluated as if written here
             try:
-                scope[s.name] = self.evaluator.eval(s.value, env)
+                scope[s.name] = self.evaluator.eval(value, env)
             except EvalError as error:
                 # report it once; later uses of the parameter are dropped quietly
                 self._eval_error(error, loop)
@@ -578,6 +587,29 @@ class Expander:
             notes.append("in the loop iteration " + _iteration(loop))
         self.out.diagnostics.append(Diagnostic(error.code, error.message, error.span, notes=notes, help=error.help))
 
+    def _parse_overrides(self) -> None:
+        """Each ``-D NAME=VALUE`` parsed as ``param NAME = VALUE;`` in its own pseudo-file ``<-D NAME>``,
+        so a bad value is a syntax or evaluation diagnostic located there."""
+        for name, value in self.params.items():
+            file, diagnostics = parse(override_source(name, value), override_file(name))
+            params = [st for st in file.statements if isinstance(st, ast.Param)]
+            if diagnostics or len(params) != 1 or params[0].name != name:
+                whole = Span(override_file(name), 1, 1, 1, len(override_source(name, value)) + 1)
+                self.out.diagnostics.extend(diagnostics or [Diagnostic(
+                    "E108", f"-D {name}={value}: not one value", whole, help="give one .spd value, e.g. `-D n=4`")])
+                self.params[name] = ""
+                continue
+            self.overrides[name] = params[0].value
+
+    def _unknown_overrides(self, env) -> None:
+        declared = set(getattr(env, "declared", {}))
+        for name in list(self.overrides):
+            close = difflib.get_close_matches(name, sorted(declared), n=1)
+            why = "is declared only inside a loop" if name in declared else "is not a parameter of the model"
+            self._diag("E101", f"-D {name}: `{name}` {why}", ast_span(override_file(name), name),
+                       help=f"did you mean `{close[0]}`?" if close and close[0] != name else
+                       "-D overrides a top-level `param` of the model")
+
     def _diag(self, code, message, span, severity=Severity.ERROR, notes=None, help=None) -> None:
         self.out.diagnostics.append(Diagnostic(code, message, span, severity, list(notes or []), help))
 
@@ -675,13 +707,29 @@ def _include_key(target: str, including: str) -> str:
     return os.path.normpath(os.path.join(base, target))
 
 
+def override_file(name: str) -> str:
+    """The pseudo-file a ``-D NAME=VALUE`` is parsed in (diagnostics about it are located there)."""
+    return f"<-D {name}>"
+
+
+def override_source(name: str, value: str) -> str:
+    """The text of that pseudo-file: ``param NAME = VALUE;``."""
+    return f"param {name} = {value};"
+
+
+def ast_span(file: str, name: str) -> Span:
+    """The span of ``NAME`` in an override's pseudo-file."""
+    return Span(file, 1, 7, 1, 7 + len(name))
+
+
 def expand(text: str, path: str = "<input>", read=None,
-           include_path: Sequence[str | os.PathLike[str]] | None = None, max_bytes: int | None = None) -> Expanded:
+           include_path: Sequence[str | os.PathLike[str]] | None = None, max_bytes: int | None = None,
+           params: dict[str, str] | None = None) -> Expanded:
     """Expand the source ``text`` of ``path``; includes may read below the top file's folder and
     ``include_path``, and all sources together at most ``max_bytes`` (default: :mod:`spdl.lang.sources`)."""
     if not path.startswith("<"):
         path = os.path.normpath(path)
-    expander = Expander(read, include_path, max_bytes)
+    expander = Expander(read, include_path, max_bytes, params)
     try:
         return expander.run(text, path)
     except _Stop:

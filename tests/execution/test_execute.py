@@ -195,3 +195,12 @@ def test_cli_execute_json_and_plot(tmp_path):
     data = json.loads(done.stdout)
     assert [p["policy"] for p in data["policies"]] == ["replay", "ect"]
     assert len(data["policies"][0]["makespans"]) == 5 and plot.stat().st_size > 1000
+
+
+def test_robust_plans_on_a_percentile():
+    model = spdl.loads(FAILING)
+    options = ExecuteOptions(plan_time=1.0, replan_time=0.2, trace=True, threshold="1", duration="p90")
+    replay, replan = execute(model, ["replay", "replan"], 4, 2, options=options)
+    assert replay.plan_makespan >= execute(model, ["replay"], 1, 2, options=FAST)[0].plan_makespan
+    records = [r for e in replan.episodes for r in e.trace]
+    assert records and all(r.schedule.duration == "p90" and verify(r.model, r.schedule) == [] for r in records)
