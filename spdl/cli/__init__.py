@@ -29,7 +29,7 @@ import sys
 from collections.abc import Callable, Sequence
 
 from spdl import __version__
-from spdl.cli import check, compile, execute, lsp, mdp, simulate, solve
+from spdl.cli import check, compile, execute, lsp, mdp, simulate, solve, sweep
 from spdl.cli.common import (
     EXIT_ERRORS,
     EXIT_INTERNAL,
@@ -52,7 +52,7 @@ from spdl.cli.common import (
 from spdl.diagnostics import SpdlError
 
 #: the command groups, in the order ``spdl --help`` lists their commands
-GROUPS = (check, compile, solve, simulate, execute, mdp, lsp)
+GROUPS = (check, compile, solve, simulate, execute, sweep, mdp, lsp)
 
 _INVALID_CHOICE = re.compile(r"argument (?P<what>[^:]+): invalid choice: '(?P<given>[^']*)' \(choose from (?P<choices>.*)\)")
 

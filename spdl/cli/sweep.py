@@ -1,0 +1,129 @@
+"""``spdl sweep FILE -D NAME=VALUES ...``: every design point solved (or executed), one row each
+(:mod:`spdl.execution.sweep`)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import sys
+
+from spdl.cli.common import (
+    EXIT_ERRORS,
+    EXIT_OK,
+    UsageError,
+    check_output_path,
+    count_arg,
+    duration_arg,
+    message,
+    num,
+    print_json,
+    print_table,
+    read_source,
+    report,
+    seconds_arg,
+    seed_arg,
+)
+
+
+def cmd_sweep(args) -> int:
+    from spdl.execution.execute import POLICIES, ExecuteOptions
+    from spdl.execution.sweep import SweepSpec, design_points, pareto, sweep
+
+    vary = list(getattr(args, "define", None) or []) + list(args.vary or [])
+    if not vary:
+        raise UsageError("give at least one `-D NAME=VALUES` to sweep (e.g. -D n_arms=1..4 -D speed=0.5,1,2)")
+    try:
+        points = design_points(vary)
+    except ValueError as failure:
+        raise UsageError(str(failure)) from None
+    if args.execute and args.execute not in POLICIES:
+        raise UsageError(f"unknown policy `{args.execute}`; use {', '.join(POLICIES)}")
+    if args.plot:
+        check_output_path(args.plot, (".png", ".svg", ".pdf"), option="--plot", what="a")
+    source = read_source(args.file)
+    if source.text is None:
+        report(args, source.diagnostics, {})
+        return EXIT_ERRORS
+    spec = SweepSpec(source.text, source.name, method=args.method, time_limit=args.time_limit, duration=args.duration,
+                     execute=args.execute, episodes=args.episodes, seed=args.seed,
+                     options=ExecuteOptions(duration=args.duration, plan_time=args.time_limit,
+                                            replan_time=args.replan_time))
+    results = sweep(spec, points, workers=args.workers, ray=args.ray)
+    front = pareto(results)
+    names = list(points[0]) if points else []
+    # the first point with errors in the model: its diagnostics, located (in the file or in <-D NAME>)
+    broken = next((p for p in results if p.status == "error" and p.diagnostics), None)
+    if broken is not None:
+        from spdl.lang.expand import override_file, override_source
+
+        sources = {source.name: source.text}
+        sources.update({override_file(n): override_source(n, v) for n, v in broken.params.items()})
+        message(f"point {', '.join(f'{n}={v}' for n, v in broken.params.items())}:")
+        report(args, broken.diagnostics, sources)
+    if args.format == "json":
+        print_json({"file": args.file, "method": None if args.execute else args.method, "execute": args.execute,
+                    "points": [{**p.to_dict(), "pareto": f} for p, f in zip(results, front, strict=True)]})
+    elif args.format == "csv":
+        out = io.StringIO()
+        writer = csv.writer(out, lineterminator="\n")
+        writer.writerow([*names, "makespan", "travel", "energy", "robots", "status", "pareto"])
+        for p, f in zip(results, front, strict=True):
+            writer.writerow([*(p.params[n] for n in names), p.makespan, p.travel, p.energy, p.robots,
+                             p.status, int(f)])
+        sys.stdout.write(out.getvalue())
+    else:
+        rows = [[*(p.params[n] for n in names), num(p.makespan, 2), num(p.travel, 2), num(p.energy, 2),
+                 str(p.robots if p.robots is not None else "-"), (p.status or "") + (f": {p.error}" if p.error else ""),
+                 "*" if f else ""] for p, f in zip(results, front, strict=True)]
+        what = f"mean makespan under {args.execute} ({args.episodes} episodes)" if args.execute else f"{args.method}"
+        print_table(args, f"{len(results)} design points of {args.file}: {what}",
+                    (*names, "makespan", "travel", "energy", "robots", "status", "pareto"), rows)
+    if args.plot:
+        plot_pareto(args.plot, results, front, names)
+        message(f"wrote {args.plot}")
+    return EXIT_OK if all(p.makespan is not None for p in results) else EXIT_ERRORS
+
+
+def plot_pareto(path: str, results, front, names) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    use_energy = any(p.energy for p in results)
+    for p, f in zip(results, front, strict=True):
+        if p.makespan is None:
+            continue
+        y = (p.energy if use_energy else p.robots) or 0
+        ax.scatter([p.makespan], [y], color="tab:red" if f else "tab:gray", zorder=3)
+        ax.annotate(", ".join(f"{n}={p.params[n]}" for n in names), (p.makespan, y), fontsize=7,
+                    xytext=(3, 3), textcoords="offset points")
+    ax.set_xlabel("makespan")
+    ax.set_ylabel("energy" if use_energy else "robots")
+    ax.set_title("design points (red: Pareto front)")
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def add_commands(command) -> None:
+    p = command("sweep", cmd_sweep, "solve or execute every combination of parameter values",
+                "Sweep design points: every combination of the values given with -D NAME=VALUES (a,b,c; a..b "
+                "inclusive; a..b:step) solved with --method or executed with --execute POLICY, in a table "
+                "(or CSV, JSON) with makespan, travel and energy, and a Pareto plot. See docs/uncertainty.md.")
+    p.add_argument("file", metavar="FILE", help="a .spd file")
+    p.add_argument("-V", "--vary", action="append", metavar="NAME=VALUES",
+                   help="a parameter and its values (repeatable; also given as -D)")
+    p.add_argument("--method", default="cpsat", metavar="NAME", help="solve method per point (default cpsat)")
+    p.add_argument("--execute", metavar="POLICY", help="execute each point under this policy instead of solving")
+    p.add_argument("-n", "--episodes", type=count_arg, default=20, metavar="N", help="episodes per point with --execute")
+    p.add_argument("--time-limit", type=seconds_arg, default=5.0, metavar="S", help="seconds per solve (default 5)")
+    p.add_argument("--replan-time", type=seconds_arg, default=0.5, metavar="S", help="with --execute replan")
+    p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT", help="mean (default) or pNN")
+    p.add_argument("--seed", type=seed_arg, default=0, metavar="S")
+    p.add_argument("-j", "--workers", type=count_arg, default=1, metavar="K", help="local worker processes")
+    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", help="run the points on Ray")
+    p.add_argument("--plot", metavar="FILE", help="a Pareto plot (makespan against energy) to .png, .svg or .pdf")
+    p.add_argument("--format", choices=("text", "csv", "json"), default="text")
