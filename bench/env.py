@@ -7,8 +7,12 @@
 2. The share of the environment in a MaskablePPO training run (sb3-contrib, the
    ``rl`` extra): every ``step``, ``reset`` and ``action_masks`` call of the
    environment is timed and compared with the wall time of ``learn()``.
+3. Vectorised stepping (``--vec``): the paper's configuration (``spdl.gym.wrappers.paper_env``:
+   every time step, the paper's state) in 2 envs, with gymnasium's ``SyncVectorEnv`` (one
+   process) and ``AsyncVectorEnv`` (2 subprocess workers), random actions; steps/s counts
+   the steps of both envs.
 
-    python bench/env.py [--steps 20000] [--train-steps 8192]
+    python bench/env.py [--steps 20000] [--train-steps 8192] [--vec]
 """
 
 from __future__ import annotations
@@ -90,11 +94,34 @@ def training_share(train_steps: int, query: str) -> tuple[float, float, float]:
     return env.seconds, total, env.calls / total
 
 
+def vector_steps_per_second(kind: str, steps: int, workers: int = 2) -> float:
+    from functools import partial
+
+    from spdl.gym.wrappers import paper_env
+
+    cls = gymnasium.vector.AsyncVectorEnv if kind == "async" else gymnasium.vector.SyncVectorEnv
+    venv = cls([partial(paper_env, PAPER) for _ in range(workers)])
+    venv.reset(seed=0)
+    venv.action_space.seed(0)
+    t = time.perf_counter()
+    for _ in range(steps // workers):
+        venv.step(venv.action_space.sample())
+    rate = steps / (time.perf_counter() - t)
+    venv.close()
+    return rate
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000)
     parser.add_argument("--train-steps", type=int, default=8192)
+    parser.add_argument("--vec", action="store_true", help="only the vectorised stepping (3.)")
     args = parser.parse_args()
+    if args.vec:
+        print(f"vectorised stepping, paper_env (every time step, paper state), 2 envs, random actions, {args.steps} steps")
+        for kind in ("sync", "async"):
+            print(f"  {kind:<5}  {vector_steps_per_second(kind, args.steps):>9,.0f} steps/s")
+        return
     print(f"env steps per second, random valid actions, {PAPER.name} (50-job projects, resets included)")
     for query in ("step", "event"):
         for observation in ("flat", "dict"):

@@ -72,7 +72,7 @@ def run_name(spec: dict, seed: int) -> str:
 def build_env(spec: dict, max_steps: int | None = 1500):
     return paper_env(paper_model(), distances=spec["distances"], reward=spec["reward"], query=spec["query"],
                      state=spec["state"], continuous=spec["algo"] in CONTINUOUS, valid_only=False,
-                     max_steps=max_steps)
+                     max_steps=max_steps, projections=spec.get("projections", False))
 
 
 def _training_env(spec: dict, seed: int):
@@ -199,11 +199,28 @@ def evaluate_model(model, spec: dict, projects: list[int]) -> list[float | None]
     return out
 
 
+def evaluate_rule(weights, projects: list[int]) -> list[float | None]:
+    """A learned rule (rule_search.py) on the test projects: the harness of the baselines (event queries)."""
+    from rule_search import LearnedRule
+
+    from spdl.gym import AssemblyEnv
+    from spdl.gym.simulate import run_episode
+
+    env = AssemblyEnv(paper_model(), query="event", travel=True, distances=True)
+    policy = LearnedRule(weights)
+    return [run_episode(env, policy, seed=0, options={"project": test_project(s, True)}).makespan for s in projects]
+
+
 def evaluate(path: Path, projects: list[int]) -> list[float | None]:
+    """Re-run a committed result: a ``.zip`` (an SB3 model, its settings in the ``.json`` beside it) or the
+    ``.json`` of a learned rule; prints the mean and whether it equals the stored makespans."""
     meta = json.loads(path.with_suffix(".json").read_text())
     spec = meta["spec"]
-    model = load_learner(path, spec["algo"])
-    makespans = evaluate_model(model, spec, projects)
+    if spec["algo"] == "rule":
+        makespans = evaluate_rule(meta["weights"], projects)
+    else:
+        model = load_learner(path.with_suffix(".zip"), spec["algo"])
+        makespans = evaluate_model(model, spec, projects)
     stored = dict(zip(meta["test_projects"], meta["test_makespans"], strict=True))
     same = all(stored.get(s, "missing") == m for s, m in zip(projects, makespans, strict=True))
     finished = [m for m in makespans if m is not None]

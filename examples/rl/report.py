@@ -1,0 +1,244 @@
+"""The tables and curves of docs/experiments.md, from the committed results (examples/rl/results/).
+
+    python examples/rl/train.py report
+
+Every number is recomputed from the JSON files: ``baselines-*.json`` (each baseline's makespan
+on each test project) and ``runs/*.json`` (a training run: its settings, curve and test
+makespans; its model is the ``.zip`` beside it, a learned rule's weights are in the JSON).
+A run's test mean is over the projects it finished (an episode still running after 1500
+steps is unfinished and counted apart); intervals over seeds are Student-t 95 % intervals
+of the per-seed means.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+RESULTS = ROOT / "examples" / "rl" / "results"
+RUNS = RESULTS / "runs"
+IMG = ROOT / "docs" / "img"
+DOC = ROOT / "docs" / "experiments.md"
+
+BASELINES = {
+    "random": "random — a random valid assignment (online)",
+    "greedy": "greedy — the paper's: fastest valid assignment now (online)",
+    "ect": "ect — earliest completion time, 3-job window (online)",
+    "cpsat-window": "cpsat-window — CP-SAT re-solving the 3 visible jobs at every decision (online)",
+    "ect-early": "ect-early — ECT list scheduler, 3-job window, robots committed ahead (not online)",
+    "ect-full": "ect-full — ECT seeing all 50 jobs (not online)",
+    "cpsat-offline": "cpsat-offline — CP-SAT, whole project, replayed (not online)",
+}
+ALGO_NAMES = {"ppo": "PPO", "maskppo": "MaskablePPO", "a2c": "A2C", "ddpg": "DDPG", "sac": "SAC", "td3": "TD3",
+              "rule": "learned rule (CEM)"}
+
+
+def interval(values) -> tuple[float, float]:
+    """Mean and half-width of the 95 % Student-t interval (0 for one value)."""
+    from scipy import stats
+
+    a = np.asarray(values, dtype=float)
+    if len(a) < 2:
+        return float(a.mean()), 0.0
+    return float(a.mean()), float(stats.t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / np.sqrt(len(a)))
+
+
+def finished(makespans) -> list[float]:
+    return [m for m in makespans if m is not None]
+
+
+def load_runs() -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted(RUNS.glob("*.json"))]
+
+
+def baseline_table(tag: str) -> tuple[list[str], dict]:
+    path = RESULTS / f"baselines-{tag}.json"
+    if not path.exists():
+        return [f"(no {path.name} yet)"], {}
+    data = json.loads(path.read_text())
+    rows = data["results"]
+    ect = np.mean(rows["ect"])
+    lines = ["| baseline | mean makespan | 95 % interval (projects) | std | min | max | vs ect |",
+             "|---|---|---|---|---|---|---|"]
+    for key, label in BASELINES.items():
+        if key not in rows:
+            continue
+        a = np.asarray(rows[key], dtype=float)
+        m, h = interval(a)
+        extra = ""
+        if key == "cpsat-offline":
+            solved = sum(1 for s in rows["cpsat-offline_status"] if s in ("optimal", "feasible"))
+            extra = f" ({data['cpsat_offline_limit']:g} s, 1 worker; {solved}/{len(a)} solved)"
+        if key == "cpsat-window":
+            bad, n = rows.get("cpsat-window_not_optimal", [0, 0])
+            extra = f" ({data['cpsat_window_limit']:g} s per decision; {n - bad}/{n} solves optimal)"
+        lines.append(f"| {label}{extra} | {m:.1f} | ± {h:.1f} | {a.std(ddof=1):.1f} | {a.min():.0f} | {a.max():.0f} | "
+                     f"{100 * (m - ect) / ect:+.1f} % |")
+    if "cpsat-offline_lower_bound" in rows:
+        b = [v for v in rows["cpsat-offline_lower_bound"] if v is not None]
+        if b:
+            lines.append(f"| CP-SAT lower bound (a bound, not a schedule) | {np.mean(b):.1f} | | | {min(b):.0f} | "
+                         f"{max(b):.0f} | |")
+    return lines, rows
+
+
+def group_key(run: dict) -> tuple:
+    s = run["spec"]
+    return (s["algo"], s["distances"], s["query"], s["reward"], s["state"])
+
+
+def groups(runs: list[dict]) -> dict[tuple, list[dict]]:
+    out: dict[tuple, list[dict]] = defaultdict(list)
+    for r in runs:
+        out[group_key(r)].append(r)
+    return out
+
+
+def describe(key: tuple, members: list[dict], ect: float | None, rnd: float | None) -> str:
+    algo, distances, query, reward, state = key
+    means = [np.mean(finished(r["test_makespans"])) if finished(r["test_makespans"]) else np.nan for r in members]
+    unfinished = sum(len(r["test_makespans"]) - len(finished(r["test_makespans"])) for r in members)
+    total = sum(len(r["test_makespans"]) for r in members)
+    ok = [m for m in means if np.isfinite(m)]
+    if ok:
+        m, h = interval(ok)
+        value = f"{m:.1f} | ± {h:.1f}" if len(ok) > 1 else f"{m:.1f} | (1 seed)"
+    else:
+        m, value = np.nan, "— | —"
+    steps = sorted({r["timesteps"] for r in members})
+    minutes = np.mean([r["seconds"] for r in members]) / 60
+    vs = lambda ref: f"{100 * (m - ref) / ref:+.1f} %" if ref and np.isfinite(m) else "—"  # noqa: E731
+    seeds = ",".join(str(r["seed"]) for r in members)
+    return (f"| {ALGO_NAMES[algo]} | {'yes' if algo == 'maskppo' else 'no'} | {query} | {reward} | "
+            f"{'yes' if distances else 'no'} | {seeds} | {'/'.join(f'{s // 1000}k' for s in steps)} | {minutes:.1f} | "
+            f"{value} | {unfinished}/{total} | {vs(rnd)} | {vs(ect)} |")
+
+
+HEADER = ["| agent | mask | query | reward | distances | seeds | steps | min/run | mean makespan | 95 % interval "
+          "(seeds) | unfinished | vs random | vs ect |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+
+def report() -> None:
+    runs = load_runs()
+    g = groups([r for r in runs if r["spec"]["algo"] != "rule"])
+    dist_lines, dist = baseline_table("dist")
+    nodist_lines, nodist = baseline_table("nodist")
+    ect_d = float(np.mean(dist["ect"])) if dist else None
+    rnd_d = float(np.mean(dist["random"])) if dist else None
+    ect_n = float(np.mean(nodist["ect"])) if nodist else None
+    rnd_n = float(np.mean(nodist["random"])) if nodist else None
+
+    paper = HEADER[:]
+    for key in sorted(g):
+        algo, distances, query, reward, state = key
+        paper_like = algo != "maskppo" and query == "step" and reward in ("expanded", "base") and state == "paper"
+        if paper_like:
+            paper.append(describe(key, g[key], ect_d if distances else ect_n, rnd_d if distances else rnd_n))
+    ablation = HEADER[:]
+    for algo in ("ppo", "maskppo"):
+        for query in ("step", "event"):
+            for reward in ("expanded", "makespan"):
+                key = (algo, True, query, reward, "paper")
+                if key in g:
+                    ablation.append(describe(key, g[key], ect_d, rnd_d))
+    learned = ["| policy | seeds | mean makespan | 95 % interval (seeds) | per-seed means | vs ect | search time |",
+               "|---|---|---|---|---|---|---|"]
+    rules = [r for r in runs if r["spec"]["algo"] == "rule"]
+    if rules:
+        means = [float(np.mean(r["test_makespans"])) for r in rules]
+        m, h = interval(means)
+        learned.append(f"| learned rule (CEM over ECT's key; {rules[0]['generations']} generations x "
+                       f"{rules[0]['population']} x {rules[0]['projects_per_generation']} projects) | "
+                       f"{','.join(str(r['seed']) for r in rules)} | {m:.1f} | ± {h:.1f} | "
+                       f"{', '.join(f'{v:.1f}' for v in means)} | "
+                       f"{100 * (m - ect_d) / ect_d:+.1f} % | {np.mean([r['seconds'] for r in rules]) / 60:.1f} min |"
+                       if ect_d else "")
+    blocks = {"baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
+              "learned": learned}
+    text = DOC.read_text(encoding="utf-8")
+    for name, lines in blocks.items():
+        start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+        if start in text and end in text:
+            head, rest = text.split(start, 1)
+            _, tail = rest.split(end, 1)
+            text = f"{head}{start}\n" + "\n".join(lines) + f"\n{end}{tail}"
+        print(f"## {name}\n" + "\n".join(lines) + "\n")
+    DOC.write_text(text, encoding="utf-8")
+    curves(g, dist)
+
+
+def binned(run: dict, edges: np.ndarray) -> np.ndarray:
+    """The mean training makespan of the episodes ending in each bin of timesteps (NaN: none finished)."""
+    c = np.asarray([row for row in run["curve"]], dtype=float)
+    out = np.full(len(edges) - 1, np.nan)
+    if not len(c):
+        return out
+    for i in range(len(edges) - 1):
+        sel = (c[:, 0] > edges[i]) & (c[:, 0] <= edges[i + 1]) & np.isfinite(c[:, 2])
+        if sel.any():
+            out[i] = c[sel, 2].mean()
+    return out
+
+
+def curves(g: dict, dist: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    IMG.mkdir(parents=True, exist_ok=True)
+
+    def panel(ax, members, title):
+        top = max(r["timesteps"] for r in members)
+        edges = np.linspace(0, top, 21)
+        x = 0.5 * (edges[1:] + edges[:-1])
+        ys = np.asarray([binned(r, edges) for r in members])
+        with np.errstate(all="ignore"):
+            mean = np.nanmean(ys, axis=0)
+            lo, hi = np.nanmin(ys, axis=0), np.nanmax(ys, axis=0)
+        ax.fill_between(x, lo, hi, color="C0", alpha=0.25, label=f"min-max over {len(members)} seed(s)")
+        ax.plot(x, mean, color="C0", label="mean over seeds")
+        for name, color in (("random", "C3"), ("greedy", "C1"), ("ect", "C2")):
+            if dist:
+                ax.axhline(np.mean(dist[name]), color=color, linestyle="--", linewidth=1, label=f"{name} (test)")
+        ax.set_title(title, fontsize=8)
+        ax.set_xlabel("timesteps", fontsize=7)
+        ax.set_ylabel("training makespan", fontsize=7)
+        ax.tick_params(labelsize=6)
+        ax.set_ylim(150, 700)
+
+    cells = [(a, q, r) for a in ("ppo", "maskppo") for q in ("step", "event") for r in ("expanded", "makespan")]
+    if any((a, True, q, r, "paper") in g for a, q, r in cells):
+        fig, axes = plt.subplots(2, 4, figsize=(14, 6))
+        for ax, (a, q, r) in zip(axes.ravel(), cells, strict=True):
+            members = g.get((a, True, q, r, "paper"))
+            if members:
+                panel(ax, members, f"{ALGO_NAMES[a]}, query={q}, reward={r}")
+        axes[0, 0].legend(fontsize=6)
+        fig.suptitle("Ablation with distances: training makespan per episode (20 bins)")
+        fig.tight_layout()
+        fig.savefig(IMG / "rl-ablation.png", dpi=100)
+        plt.close(fig)
+    paper_keys = [k for k in g if k[0] not in ("maskppo",) and k[2] == "step" and k[3] in ("expanded", "base")
+                  and k[4] == "paper"]
+    if paper_keys:
+        paper_keys.sort()
+        fig, axes = plt.subplots(1, len(paper_keys), figsize=(3.2 * len(paper_keys), 3.2), squeeze=False)
+        for ax, k in zip(axes[0], paper_keys, strict=True):
+            panel(ax, g[k], f"{ALGO_NAMES[k[0]]}, eq. {'6' if k[3] == 'expanded' else '5'}, "
+                            f"{'distances' if k[1] else 'no distances'}")
+            if not k[1]:
+                ax.set_ylim(0, 400)
+        axes[0, 0].legend(fontsize=6)
+        fig.suptitle("The paper's configuration (every time step, no mask, the paper's state)")
+        fig.tight_layout()
+        fig.savefig(IMG / "rl-paper.png", dpi=100)
+        plt.close(fig)
+
+
+if __name__ == "__main__":
+    report()
