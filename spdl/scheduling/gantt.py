@@ -123,7 +123,7 @@ def plot_gantt(model: ir.Model, schedule: Schedule, path: str | Path, *, title: 
     width = min(24.0, 8.0 + 0.08 * len(schedule.jobs))
     height = 1.6 + 0.42 * max(1, len(rows))
     fig = Figure(figsize=(width, height), dpi=110)
-    FigureCanvasAgg(fig)
+    canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot(1, 1, 1)
     ax.set_xlim(low - 0.01 * span, high + 0.03 * span)
     ax.set_ylim(len(rows) - 0.5, -0.5)  # first robot on top
@@ -135,7 +135,7 @@ def plot_gantt(model: ir.Model, schedule: Schedule, path: str | Path, *, title: 
     categories = {category: palette[i % len(palette)] for i, category in enumerate(found)}
 
     # labels are measured: the longest form of the name that fits in its bar
-    renderer = fig.canvas.get_renderer()
+    renderer = canvas.get_renderer()
     pixels_per_unit = ax.get_window_extent(renderer).width / (ax.get_xlim()[1] - ax.get_xlim()[0])
     padding = 0.5 * FONT * fig.dpi / 72.0
 
@@ -184,8 +184,8 @@ def plot_gantt(model: ir.Model, schedule: Schedule, path: str | Path, *, title: 
     ax.set_axisbelow(True)
     ax.set_title(title or _title(model, schedule, makespan), fontsize=10)
 
-    handles = [Patch(facecolor=colour, edgecolor="black", linewidth=0.5, label=category)
-               for category, colour in categories.items()]
+    handles: list[Patch | Line2D] = [Patch(facecolor=colour, edgecolor="black", linewidth=0.5, label=category)
+                                     for category, colour in categories.items()]
     if travel:
         handles.append(Patch(facecolor="white", edgecolor="0.45", hatch="////", linewidth=0.5, label="travel"))
     if arcs:
