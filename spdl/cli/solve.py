@@ -95,7 +95,8 @@ class _Reporter:
     def __init__(self, criterion: str, live: bool, log: str | None):
         self.criterion, self.live, self.log_path = criterion, live, log
         self.started = time.perf_counter()
-        self.best = self.bound = None
+        self.best: float | None = None
+        self.bound: float | None = None
         self.phase = "compile"
         self.log = None
         self.status = None
