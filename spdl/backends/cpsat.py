@@ -201,19 +201,22 @@ class _Builder:
         self.by_name = {s.name: s for s in self.specs}
         timing = instance.timing
         jobs = instance.job_objs
-        safe = max([s.release for s in self.specs] + [instance.robots[r.index].free for r in self._starts()] + [0])
-        ends = [s.end for s in self.specs]
-        for spec in self.specs:
-            longest = max((instance.duration(r, op) + (spec.carry[r] if spec.carry else 0)  # type: ignore[operator]
-                           for plan, slots in zip(spec.plans, spec.slots, strict=True)
-                           for op, slot in zip((o.operation for o in plan.operations), slots, strict=True)
-                           for r in slot), default=0)
-            travel = max((instance.travel(r.index, a, spec.start) for r in self._starts()
-                          for a in [r.location, *ends]), default=0)
-            safe += longest + travel
-        horizon = safe
         if warm is not None and self.criteria[0] == "makespan" and not hint_only:
-            horizon = min(horizon, timing.ticks(warm.makespan))  # type: ignore[arg-type]
+            # a valid warm start bounds the optimum; the safe sum below asks for travel from every job's end
+            # to every job's start (752,000 travels at 500 jobs: a third of the compile time)
+            horizon = timing.ticks(warm.makespan)  # type: ignore[arg-type]
+        else:
+            safe = max([s.release for s in self.specs] + [instance.robots[r.index].free for r in self._starts()] + [0])
+            ends = list(dict.fromkeys(s.end for s in self.specs))
+            for spec in self.specs:
+                longest = max((instance.duration(r, op) + (spec.carry[r] if spec.carry else 0)  # type: ignore[operator]
+                               for plan, slots in zip(spec.plans, spec.slots, strict=True)
+                               for op, slot in zip((o.operation for o in plan.operations), slots, strict=True)
+                               for r in slot), default=0)
+                travel = max((instance.travel(r.index, a, spec.start) for r in self._starts()
+                              for a in [r.location, *ends]), default=0)
+                safe += longest + travel
+            horizon = safe
         self.c = Compiled(model, cp_model.CpModel(), timing, horizon, jobs, warm=warm, robots=robots)
         self.intervals: dict[str, list] = {r.name: [] for r in robots}
         self.load_terms: list = []
@@ -605,6 +608,8 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
         if code not in (cp_model.OPTIMAL, cp_model.FEASIBLE):
             if stage == 0:
                 status = code
+                if code == cp_model.UNKNOWN and math.isfinite(solver.best_objective_bound):
+                    lower_bound = solver.best_objective_bound * _scale(criterion, c.timing.tick)  # still proven
                 break
             continue
         value = int(round(solver.objective_value))

@@ -37,6 +37,8 @@ PENALTY = 1_000_000
 #: above this many jobs, insertion positions are restricted to a job's spatial neighbours
 GRANULAR = 150
 NEIGHBOURS = 16
+#: up to this many locations the travel times are tabulated (dense); above, the instance's memo is asked
+DENSE_TRAVEL = 300
 
 
 class Routes:
@@ -59,6 +61,9 @@ class Routes:
         self.capacity = [r.capacity for r in instance.robots]
         self.none = instance.locations.none
         self.travel = instance.travel
+        if len(instance.locations) <= DENSE_TRAVEL:  # small: the instance's travel as nested lists, for speed
+            tables = [instance.travel_matrix(r).tolist() for r in range(self.nr)]
+            self.travel = lambda r, a, b: tables[r][a][b]  # type: ignore[assignment]
         self.continuity = list(instance.continuity)
         self.cont_in: dict[int, list[tuple[int, str]]] = {}
         self.cont_out: dict[int, list[tuple[int, str]]] = {}
@@ -253,9 +258,12 @@ class Search:
         self.steps = 0
         self.accepted = 0
 
-    @staticmethod
-    def _scalar(cost) -> float:
-        return cost[0] * PENALTY + cost[1] + 1e-3 * cost[2]
+    #: weight of the tie-break (the robots' finishing times, summed) against the objective
+    TIE = 1e-3
+    T_START, T_END, K_MAX = 0.5, 0.02, 30
+
+    def _scalar(self, cost) -> float:
+        return cost[0] * PENALTY + cost[1] + self.TIE * cost[2]
 
     # ------------------------------------------------------------------ ruin
     def _ruin(self, seqs, times, k: int) -> list[int]:
@@ -301,11 +309,15 @@ class Search:
         return [int(x) for x in np.argsort(d)[:k]]
 
     # ------------------------------------------------------------------ recreate
-    def _insert(self, j: int, choice, seqs, present) -> bool:
+    def _insert(self, j: int, choice, seqs, present, decoded=None) -> bool:
+        """Insert ``j`` where it costs least. ``decoded``: the times of the partial solution, patched in place
+        (large instances; exact otherwise, decoded afresh)."""
         R, rng = self.R, self.rng
-        decoded = R.decode(choice, seqs, present)
+        patch = decoded is not None
         if decoded is None:
-            return False
+            decoded = R.decode(choice, seqs, present)
+            if decoded is None:
+                return False
         start, end, finish = decoded
         makespan = max(finish) if finish else 0
         travel, none = R.travel, R.none
@@ -366,11 +378,11 @@ class Search:
                         est = e
                     key = (max(makespan, est), push)
                     if best_r is None or key < best_r[0]:
-                        best_r = (key, p)
+                        best_r = (key, p, s, est)
                 if best_r is None:
                     placed = []  # this option does not fit (skipped below)
                     break
-                placed.append((r, best_r[1]))
+                placed.append((r, best_r[1], best_r[2], best_r[3]))
                 worst = max(worst, best_r[0][0])
                 total_key += best_r[0][1]
             if not placed:
@@ -382,9 +394,14 @@ class Search:
             return False
         k, placed = best_move
         choice[j] = k
-        for r, p in placed:
+        for r, p, _, _ in placed:
             seqs[r].insert(p, j)
         present[j] = True
+        if patch:  # an estimate: j as early as its robots allow, each robot's finish pushed by the insertion
+            s0 = max(s for _, _, s, _ in placed)
+            start[j], end[j] = s0, s0 + R.options[j][k].duration
+            for r, _, _, est in placed:
+                finish[r] = max(finish[r], est)
         return True
 
     def _window(self, j, seq, present) -> tuple[int, int]:
@@ -448,8 +465,8 @@ class Search:
         times = R.decode(choice, seqs)
         assert times is not None
         mean = max(1.0, sum(o.duration for opts in R.options for o in opts[:1]) / max(1, R.n))
-        t_start, t_end = 0.5 * mean, 0.02 * mean
-        k_max = max(2, min(30, R.n // 4))
+        t_start, t_end = self.T_START * mean, self.T_END * mean
+        k_max = max(2, min(self.K_MAX, R.n // 4))
         while True:
             elapsed = time.perf_counter() - started
             if elapsed >= seconds or (should_stop is not None and self.steps % 16 == 0 and should_stop()):
@@ -470,7 +487,12 @@ class Search:
                 order.sort(key=lambda j: -R.options[j][0].duration)
             else:
                 order.sort(key=lambda j: times[0][j])
-            if not all(self._insert(j, new_choice, new_seqs, present) for j in order):
+            partial = None
+            if R.n > GRANULAR:  # one decode per step, then patched: decoding is linear in the jobs
+                partial = R.decode(new_choice, new_seqs, present)
+                if partial is None:
+                    continue
+            if not all(self._insert(j, new_choice, new_seqs, present, partial) for j in order):
                 continue
             found = R.cost(new_choice, new_seqs)
             if found is None:
