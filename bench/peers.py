@@ -7,7 +7,7 @@ sequences decoded with the shared rules, so no peer is charged for idle time it
 did not mean) and checked with ``spdl verify``; the makespans compared are those.
 
     python bench/peers.py paper [--seeds 10] [--seconds 10] [--workers 2] [--peers routing,pyjobshop-ortools,cpo]
-    python bench/peers.py jobshop                 # ft06, la01 from bench/data: time to proof
+    python bench/peers.py jobshop [--data DIR]    # every DIR/*.txt (default bench/data): time to proof vs PyJobShop
     python bench/peers.py scale [--sizes 100,1000,5000,10000] [--seconds 60]
 
 Instances: the paper's projects (``examples/paper_rl.spd``, scenario ``training``:
@@ -18,6 +18,7 @@ seeds 0..N-1 of ``spdl.semantics.scenario.sample_project``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import resource
 import statistics
@@ -183,16 +184,44 @@ def paper(seeds: int, seconds: float, workers: int, peers: list[str]) -> dict:
     return summary
 
 
-def jobshop(workers: int) -> None:
+def pyjobshop_proof(instance: Instance, seconds: float, workers: int) -> tuple[str, float, float]:
+    """PyJobShop on OR-Tools for a job shop as spdl imports it (one spdl job per operation, chained by
+    precedence): ``(status, objective, runtime)``."""
+    from pyjobshop import Model
+
+    m = Model()
+    robots = list(instance.available)
+    machines = {r: m.add_machine(name=instance.robot_objs[r].name) for r in robots}
+    tasks = [m.add_task(job=m.add_job(), name=s.name) for s in instance.jobs]
+    for j, spec in enumerate(instance.jobs):
+        for o in spec.options:
+            m.add_mode(tasks[j], [machines[r] for r in o.robots], o.duration)
+        for p in spec.preds:
+            m.add_end_before_start(tasks[p], tasks[j])
+    result = m.solve(solver="ortools", time_limit=seconds, display=False, num_workers=workers)
+    return str(result.status.value if hasattr(result.status, "value") else result.status), result.objective, result.runtime
+
+
+def jobshop(workers: int, data: Path, with_peer: bool) -> None:
     from spdl.lang.importers import import_file
 
-    for name in sorted((ROOT / "bench" / "data").glob("*.txt")):
+    optima = {}
+    if (data / "optima.json").exists():
+        optima = json.loads((data / "optima.json").read_text())
+    print(f"{'instance':<8} {'optimum':>7} {'spdl':>6} {'status':<8} {'solve s':>8} {'pyjobshop-ortools':>18} {'s':>7} "
+          f"{'ratio':>6}", flush=True)
+    for name in sorted(data.glob("*.txt")):
         model = spdl.loads(import_file(name))
-        started = time.perf_counter()
         schedule = solve(model, Options(time_limit=120, workers=workers))
-        took = time.perf_counter() - started
-        print(f"{name.stem:<6} spdl {schedule.makespan:g} {schedule.status} in {took:.2f} s "
-              f"(solve {schedule.solve_seconds:.2f} s)", flush=True)
+        assert not verify(model, schedule)
+        peer = ("-", float("nan"), float("nan"))
+        if with_peer:
+            with contextlib.suppress(ImportError):
+                peer = pyjobshop_proof(Instance(model), 120, workers)
+        limit = 1.5 * peer[2] + 0.5
+        print(f"{name.stem:<8} {optima.get(name.stem, '?'):>7} {schedule.makespan:>6g} {schedule.status:<8} "
+              f"{schedule.solve_seconds:>8.2f} {peer[0] + ' ' + format(peer[1], 'g'):>18} {peer[2]:>7.2f} "
+              f"{'ok' if schedule.status == 'optimal' and schedule.solve_seconds <= limit else 'MISSED':>6}", flush=True)
 
 
 def _scale_one(jobs: int, seconds: float, workers: int) -> dict:
@@ -238,11 +267,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--peers", default="routing,pyjobshop-ortools,cpo")
     parser.add_argument("--sizes", default="100,1000,5000,10000")
     parser.add_argument("--no-routing", action="store_true")
+    parser.add_argument("--data", default=str(ROOT / "bench" / "data"),
+                        help="jobshop: a directory of OR-Library .txt files (and optima.json: name -> optimum)")
     args = parser.parse_args(argv)
     if args.what == "paper":
         paper(args.seeds, args.seconds or 10.0, args.workers, [p for p in args.peers.split(",") if p])
     elif args.what == "jobshop":
-        jobshop(args.workers)
+        jobshop(args.workers, Path(args.data), "pyjobshop-ortools" in args.peers)
     else:
         scale([int(x) for x in args.sizes.split(",")], args.seconds or 60.0, args.workers, not args.no_routing)
     return 0
