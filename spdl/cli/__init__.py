@@ -94,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     common.add_argument("-D", "--define", action="append", metavar="NAME=VALUE", default=argparse.SUPPRESS,
                         help="override a top-level `param` of the model with an .spd value (repeatable; "
                              "commands that read one model)")
+    common.add_argument("--include-path", action="append", metavar="DIR", default=argparse.SUPPRESS,
+                        help="a folder includes may also read from (repeatable; by default only the top "
+                             "file's folder and below: docs/language.md, Include)")
 
     def command(name: str, func: Callable[[argparse.Namespace], int], help: str, description: str):
         # typeshed types `parents` as the subparsers' parser_class; argparse takes any ArgumentParser

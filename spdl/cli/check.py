@@ -43,7 +43,7 @@ def cmd_check(args) -> int:
         if source.text is None:
             diagnostics += source.diagnostics
             continue
-        compilation, found = compile_text(source, defines(args))
+        compilation, found = compile_text(source, defines(args), getattr(args, "include_path", None))
         sources.update(found)
         diagnostics += compilation.diagnostics
     failed = has_errors(diagnostics)

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TextIO
 
 from spdl.diagnostics import Diagnostic, SpdlError
-from spdl.lang.sources import read_source_file
+from spdl.lang.sources import read_source_file, read_source_stream
 
 STDIN = "-"
 STDIN_NAME = "<stdin>"
@@ -49,8 +49,13 @@ def read_source(arg: str) -> Source:
     if arg == STDIN:
         if sys.stdin is None:
             return Source(arg, STDIN_NAME, None, [Diagnostic("E501", f"cannot read {STDIN_NAME}: there is no standard input")])
+        if hasattr(sys.stdin, "buffer"):  # at most the source size limit, like a file
+            try:
+                return Source(arg, STDIN_NAME, read_source_stream(sys.stdin.buffer, STDIN_NAME))
+            except SpdlError as refused:
+                return Source(arg, STDIN_NAME, None, refused.diagnostics)
         try:
-            data = sys.stdin.buffer.read() if hasattr(sys.stdin, "buffer") else sys.stdin.read()
+            data = sys.stdin.read()
         except OSError as error:
             return Source(arg, STDIN_NAME, None, [Diagnostic("E501", f"cannot read {STDIN_NAME}: {reason(error)}")])
         return _decode(arg, STDIN_NAME, data)
@@ -97,12 +102,13 @@ def sources_of(compilation, source: Source) -> dict[str, str]:
     return sources
 
 
-def compile_text(source: Source, params: dict[str, str] | None = None):
-    """The front end on one source (with ``-D`` parameter overrides): ``(compilation, sources)``."""
+def compile_text(source: Source, params: dict[str, str] | None = None, include_path: list[str] | None = None):
+    """The front end on one source (with ``-D`` parameter overrides and ``--include-path`` folders):
+    ``(compilation, sources)``."""
     from spdl import api
     from spdl.lang.expand import override_file, override_source
 
-    compilation = api.compile_source(source.text or "", source.name, params=params)
+    compilation = api.compile_source(source.text or "", source.name, params=params, include_path=include_path)
     sources = sources_of(compilation, source)
     for name, value in (params or {}).items():
         sources[override_file(name)] = override_source(name, value)
@@ -131,7 +137,7 @@ def load_model(args, arg: str):
     if source.text is None:
         report(args, source.diagnostics, {})
         return None
-    compilation, sources = compile_text(source, defines(args))
+    compilation, sources = compile_text(source, defines(args), getattr(args, "include_path", None))
     report(args, compilation.diagnostics, sources)
     if not compilation.ok:
         return None

@@ -140,3 +140,25 @@ def test_readme_exports_the_mdp_with_compile():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     row = next(line for line in readme.splitlines() if line.startswith("| `spdl mdp FILE"))
     assert "`spdl compile FILE --target mdp -o out.drn" in row and "; `--target mdp" not in row
+
+
+def test_include_path_opens_a_folder_outside_the_project(capsys, tmp_path):
+    (tmp_path / "shared").mkdir()
+    (tmp_path / "proj").mkdir()
+    (tmp_path / "shared" / "ops.spd").write_text("operation w;\n")
+    model = tmp_path / "proj" / "m.spd"
+    model.write_text('include "../shared/ops.spd";\nrobot r { can w = 1 s; }\njob j { plan { w } }\n')
+    code, _, err = run(capsys, "check", str(model))
+    assert code == 1 and "E503" in err
+    code, _, err = run(capsys, "check", str(model), "--include-path", str(tmp_path / "shared"))
+    assert code == 0, err
+
+
+def test_stdin_is_read_with_the_source_size_limit(capsys, monkeypatch):
+    import io
+    import sys
+
+    monkeypatch.setenv("SPDL_MAX_SOURCE_BYTES", "1000")
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(b" " * 5000)))
+    code, _, err = run(capsys, "check", "-")
+    assert code == 1 and "E005" in err
