@@ -188,8 +188,9 @@ def add_commands(command) -> None:
                    help="when the dispatching rules (ect, greedy, random) may commit robots (default idle)")
     p.add_argument("-j", "--workers", type=workers_arg, default=1, metavar="K",
                    help="local worker processes (default 1: in this process)")
-    p.add_argument("--ray", type=ray_arg, nargs="?", const="local", default=None, metavar="ADDRESS",
-                   help="run the episodes on Ray (pip install 'spdl[ray]'): local (default), auto, or a cluster address")
+    p.add_argument("--ray", type=ray_arg, default=None, metavar="ADDRESS",
+                   help="run the episodes on Ray (pip install 'spdl[ray]'): local (a Ray on this machine with "
+                        "--workers CPUs), auto (the cluster this machine is in), or a cluster address")
     p.add_argument("--plot", metavar="FILE", help="draw the policies' makespan ECDFs to a .png, .svg or .pdf file")
     p.add_argument("--format", choices=("text", "json"), default="text",
                    help="text (a table, default) or json (statistics and every makespan)")

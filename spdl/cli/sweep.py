@@ -124,6 +124,6 @@ def add_commands(command) -> None:
     p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT", help="mean (default) or pNN")
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S")
     p.add_argument("-j", "--workers", type=count_arg, default=1, metavar="K", help="local worker processes")
-    p.add_argument("--ray", nargs="?", const="local", default=None, metavar="ADDRESS", help="run the points on Ray")
+    p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the points on Ray: local, auto or an address")
     p.add_argument("--plot", metavar="FILE", help="a Pareto plot (makespan against energy) to .png, .svg or .pdf")
     p.add_argument("--format", choices=("text", "csv", "json"), default="text")
