@@ -24,16 +24,16 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from pathlib import Path
 
 from pygls import uris
 
 from spdl import ir
 from spdl.api import Compilation, compile_source
-from spdl.diagnostics import Diagnostic, Span
+from spdl.diagnostics import Diagnostic, Span, SpdlError
 from spdl.lang import ast
 from spdl.lang.expand import Expanded
 from spdl.lang.parser import gc_paused
+from spdl.lang.sources import read_source_file
 from spdl.lsp.index import Index
 from spdl.lsp.positions import UTF16, LineTable
 
@@ -45,6 +45,15 @@ def _failed(root: str, text: str, error: Exception) -> Compilation:
     message = f"internal error: {type(error).__name__}: {error} (please report this)"
     expanded = Expanded(files={root: ast.File(root, [], [], text)})
     expanded.diagnostics.append(Diagnostic("internal", message, Span(root, 1, 1, 1, 1)))
+    return Compilation(ir.Model(), list(expanded.diagnostics), expanded)
+
+
+def _refused(root: str, refused: SpdlError) -> Compilation:
+    """A root the reader refused (not a regular file, too large): its diagnostics at the top of the file."""
+    expanded = Expanded(files={root: ast.File(root, [], [], "")})
+    for d in refused.diagnostics:
+        expanded.diagnostics.append(d if d.span is not None else
+                                    Diagnostic(d.code, d.message, Span(root, 1, 1, 1, 1), notes=d.notes, help=d.help))
     return Compilation(ir.Model(), list(expanded.diagnostics), expanded)
 
 
@@ -165,15 +174,20 @@ class Job:
     #: every open document's text when planned (an include that is open is read from here)
     texts: dict[str, str]
     encoding: str = UTF16
+    #: folders includes may read besides the root's own (the editor's workspace folders)
+    include_path: tuple[str, ...] = ()
 
     def read(self, path: str) -> str:
         text = _open_text(self.texts, path)
-        return text if text is not None else Path(path).read_text(encoding="utf-8")
+        return text if text is not None else read_source_file(path)
 
     def run(self) -> Analysis:
-        text = self.read(self.root)
         try:
-            compilation = compile_source(text, self.root, self.read)
+            text = self.read(self.root)
+        except SpdlError as refused:  # a root that is no regular file, or too large: say so in the file
+            return Analysis(self.root, _refused(self.root, refused), self.encoding)
+        try:
+            compilation = compile_source(text, self.root, self.read, include_path=list(self.include_path) or None)
         except Exception as error:  # a bug in spdl: say so in the file and keep serving
             logger.exception("compiling %s failed", self.root)
             compilation = _failed(self.root, text, error)
@@ -181,8 +195,10 @@ class Job:
 
 
 class Project:
-    def __init__(self, encoding: str = UTF16):
+    def __init__(self, encoding: str = UTF16, include_path: list[str] | None = None):
         self.encoding = encoding
+        #: the workspace folders: includes of any file in them may read anywhere in them
+        self.include_path: list[str] = list(include_path or [])
         self.documents: dict[str, Document] = {}
         self.analyses: dict[str, Analysis] = {}
         self.stale: set[str] = set()
@@ -231,7 +247,7 @@ class Project:
         doc = self.documents.get(os.path.normpath(path)) or self.documents.get(path)
         if doc is not None:
             return doc.text
-        return Path(path).read_text(encoding="utf-8")
+        return read_source_file(path)
 
     def _owners(self, path: str) -> set[str]:
         return {root for root, a in self.analyses.items() if root != path and path in a.files}
@@ -250,7 +266,7 @@ class Project:
     # compiling ------------------------------------------------------------------
     def job(self, root: str) -> Job:
         texts = {path: doc.text for path, doc in self.documents.items()}
-        return Job(root, self.epoch.get(root, 0), texts, self.encoding)
+        return Job(root, self.epoch.get(root, 0), texts, self.encoding, tuple(self.include_path))
 
     def next_job(self) -> Job | None:
         """The next stale root to compile (dropping stale roots that are no document any more)."""

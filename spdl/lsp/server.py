@@ -369,6 +369,11 @@ server = SpdlLanguageServer()
 @server.feature(types.INITIALIZED)
 def initialized(ls: SpdlLanguageServer, params: types.InitializedParams) -> None:
     ls.setup_encoding()
+    # includes may read anywhere in the workspace the editor opened (and nowhere else)
+    folders = [uri_to_path(f.uri) for f in (ls.workspace.folders or {}).values()]
+    if not folders and ls.workspace.root_path:
+        folders = [ls.workspace.root_path]
+    ls.project.include_path = [f for f in folders if f and os.path.isdir(f)]
 
 
 @server.feature(types.SHUTDOWN)
