@@ -37,15 +37,17 @@ def main() -> None:
     reference: dict[str, list] = {}
     executors = [("1 worker", 1, None), ("2 local workers", 2, None)]
     try:
-        import ray  # noqa: F401
+        import ray
 
         executors.append(("Ray, 2 workers", 2, "local"))
+        ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)  # started before the clock runs
     except ImportError:
+        ray = None
         print("ray not installed: pip install 'spdl[ray]' (skipping the Ray row)")
     for policy in ("ect", "replay"):
-        for label, workers, ray in executors:
+        for label, workers, address in executors:
             started = time.perf_counter()
-            (result,) = execute(model, [policy], args.episodes, 0, options=options, workers=workers, ray=ray,
+            (result,) = execute(model, [policy], args.episodes, 0, options=options, workers=workers, ray=address,
                                 plans=plans)
             wall = time.perf_counter() - started
             makespans = [(e.index, e.makespan) for e in result.episodes]
@@ -54,10 +56,8 @@ def main() -> None:
                          "episodes_per_second": args.episodes / wall, "identical": same,
                          "mean": result.summary()["mean"]})
             print(f"{policy:7s} {label:16s} {args.episodes / wall:8.1f} episodes/s  ({wall:.1f} s, identical {same})")
-        if ray is not None:
-            import ray as ray_module
-
-            ray_module.shutdown()
+    if ray is not None and ray.is_initialized():
+        ray.shutdown()
     for row in rows:
         base = next(r for r in rows if r["policy"] == row["policy"] and r["executor"] == "1 worker")
         row["speedup"] = base["seconds"] / row["seconds"]
