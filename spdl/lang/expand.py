@@ -201,7 +201,7 @@ class Expander:
         self._costs: dict[int, int] = {}
         #: ``-D NAME=VALUE``: top-level parameters whose value is given from outside (see :func:`override_source`)
         self.params = dict(params or {})
-        self.overrides: dict[str, object] = {}
+        self.overrides: dict[str, ast.Expr] = {}
 
     # files ---------------------------------------------------------------
     def run(self, text: str, path: str) -> Expanded:
@@ -310,7 +310,8 @@ class Expander:
             return "it is a symbolic link to a file outside the project"
         return "the path leads outside the project"
 
-    def _refuse(self, code: str, message: str, stmt: ast.Include, notes=None, help=None) -> None:
+    def _refuse(self, code: str, message: str, stmt: ast.Include, notes=None, help=None) -> ast.File | None:
+        """Report a refused include; always ``None`` (no file), so ``_include`` can ``return self._refuse(...)``."""
         diagnostic = Diagnostic(code, message, stmt.path_span, Severity.ERROR, list(notes or []), help)
         self.out.diagnostics.append(diagnostic)
         self.out.failed_includes.append(diagnostic)
@@ -383,10 +384,11 @@ class Expander:
             included = self._include_cached(s, file.path, stack)
             # a file is expanded once (once per loop iteration inside a loop): including a
             # shared file from two places must not declare everything in it twice
-            once = (included.path, _iteration(loop)) if included is not None else None
-            if included is not None and once not in self.included_once:
-                self.included_once.add(once)
-                self._walk(included.statements, env, included, stack + [included.path], loop)
+            if included is not None:
+                once = (included.path, _iteration(loop))
+                if once not in self.included_once:
+                    self.included_once.add(once)
+                    self._walk(included.statements, env, included, stack + [included.path], loop)
         elif isinstance(s, ast.ModelDecl):
             if out.model_name is None:
                 out.model_name = s.name
@@ -419,7 +421,7 @@ class Expander:
                 out.operations.append((name, span, doc))
         elif isinstance(s, ast.Decl):
             name = self._name(s.name, env)
-            items = []
+            items: list[FlatItem] = []
             for item in s.items:
                 if isinstance(item, ast.Property):
                     items.append(self._checked_property(item, env, loop))
@@ -445,11 +447,11 @@ class Expander:
                 FlatDistance(self._ref(s.a, env), self._ref(s.b, env), s.symmetric, self.evaluator.eval(s.value, env), s.span)
             )
         elif isinstance(s, ast.State):
-            for item in s.items:
+            for state_item in s.items:
                 try:
                     out.state.append(
-                        FlatStateItem(self._ref(item.target, env), item.attribute, self.evaluator.eval(item.value, env),
-                                      item.span, item.attribute_span)
+                        FlatStateItem(self._ref(state_item.target, env), state_item.attribute,
+                                      self.evaluator.eval(state_item.value, env), state_item.span, state_item.attribute_span)
                     )
                 except EvalError as error:
                     self._eval_error(error, loop)
@@ -584,7 +586,7 @@ class Expander:
             return
         notes = list(error.notes)
         if loop:
-            notes.append("in the loop iteration " + _iteration(loop))
+            notes.append(f"in the loop iteration {_iteration(loop)}")
         self.out.diagnostics.append(Diagnostic(error.code, error.message, error.span, notes=notes, help=error.help))
 
     def _parse_overrides(self) -> None:
