@@ -15,6 +15,7 @@ import functools
 import gc
 import re
 from pathlib import Path
+from typing import Any
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
@@ -169,7 +170,7 @@ class _Scan:
                 i = j + 2
                 continue
             at_line_start, line_start = line_start, False
-            if (at_line_start and depth > 0 and keyword_re.match(text, i) and _column(text, i) == 1
+            if (at_line_start and depth > 0 and start is not None and keyword_re.match(text, i) and _column(text, i) == 1
                     and not nesting_re.match(text, start) and not property_re.match(text, i)):
                 # a statement keyword at column 1 inside a block: a `}` is missing
                 self.statements.append((start, i))
@@ -285,6 +286,7 @@ def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]
         else:
             end = text.find("\n", pos)
             end = len(text) if end < 0 else end
+            region: tuple[int, int] | None  # (a statement's bounds; below, one that may not exist)
             region = scan.statement_at(pos) or (pos, end)
             work = _mask(work, min(region[0], pos), max(region[1], end))
         scan = _Scan(work)
@@ -505,6 +507,7 @@ def _takes(parser, tokens: list[Token]) -> bool:
 def _syntax_diagnostic(text: str, file: str, error: UnexpectedInput) -> tuple[Diagnostic, int]:
     if isinstance(error, UnexpectedCharacters):
         pos = error.pos_in_stream
+        assert pos is not None  # (lark sets it for an unexpected character)
         char = text[pos]
         if char == '"':
             return Diagnostic("E003", "unterminated string", _span_at(text, file, pos, pos + 1), help='close the string with `"` on the same line'), pos
@@ -602,7 +605,8 @@ class _Builder:
 
     def span(self, node: Tree | Token) -> Span:
         if isinstance(node, Token):
-            return Span(self.file, node.line, node.column, node.end_line, node.end_column)
+            # lark types a token's positions Optional; a parsed token has them all
+            return Span(self.file, node.line, node.column, node.end_line, node.end_column)  # type: ignore[arg-type]
         meta = node.meta
         if getattr(meta, "empty", True):
             return Span(self.file, 1, 1, 1, 1)
@@ -632,7 +636,7 @@ class _Builder:
         if depth > MAX_DEPTH:
             raise _TooDeep(self.span(t))
         kind = t.data
-        c = t.children
+        c: list[Any] = t.children  # (lark types children Tree | Token; each rule's are known by position)
         sp = self.span(t)
         if kind == "model_decl":
             name_tok, body = c
@@ -655,9 +659,9 @@ class _Builder:
             self.declared(ref.children[0])
             return ast.Decl(str(kind_tok), self.ref(ref, depth), items, sp, has_body=body.data != "empty_body")
         if kind == "precedence":
-            chains = []
+            chains: list[list[ast.Ref | ast.ListExpr]] = []
             for chain in c:
-                groups = []
+                groups: list[ast.Ref | ast.ListExpr] = []
                 for g in chain.children:
                     if g.data == "ref_list":
                         groups.append(ast.ListExpr([self.ref(r, depth) for r in g.children if r is not None], self.span(g)))
@@ -670,11 +674,12 @@ class _Builder:
         if kind == "distance":
             return ast.Distance(self.ref(c[0], depth), self.ref(c[2], depth), str(c[1]) == "<->", self.expr(c[3], depth), sp)
         if kind == "state":
-            items = []
+            state_items = []
             for it in c:
                 ref, attr, value = it.children
-                items.append(ast.StateItem(self.ref(ref, depth), str(attr), self.expr(value, depth), self.span(it), self.span(attr)))
-            return ast.State(items, sp)
+                state_items.append(ast.StateItem(self.ref(ref, depth), str(attr), self.expr(value, depth), self.span(it),
+                                                 self.span(attr)))
+            return ast.State(state_items, sp)
         if kind == "for_stmt":
             var, iterable, *body = c
             if isinstance(iterable, Tree) and iterable.data == "range":
@@ -705,7 +710,7 @@ class _Builder:
         return [self.item(it, depth) for it in children]
 
     def item(self, t: Tree, depth: int) -> ast.Item:
-        c = t.children
+        c: list[Any] = t.children  # (as in stmt)
         sp = self.span(t)
         if t.data == "property":
             key_tree, value = c
@@ -739,7 +744,8 @@ class _Builder:
         d = depth + 1
         if isinstance(t, Token):  # inlined single tokens do not occur, but be safe
             return ast.Number(str(t), self.span(t)) if t.type == "NUMBER" else ast.Ref(str(t), [], self.span(t), self.span(t))
-        kind, c, sp = t.data, t.children, self.span(t)
+        kind, sp = t.data, self.span(t)
+        c: list[Any] = t.children  # (as in stmt)
         if kind == "number":
             return ast.Number(str(c[0]), sp)
         if kind == "string":
