@@ -103,9 +103,19 @@ class MdpOptions:
             raise MdpError("the tail tolerance must be in [0, 0.01)")
 
 
+#: the MDP holds every tick of a duration's law: times above this many ticks are refused
+MDP_MAX_TICKS = 100_000
+
+
 def unsupported(model: ir.Model) -> list[Diagnostic]:
-    """What the MDP does not model, as E606 diagnostics at the declarations (the backend's ``accepts``)."""
+    """What the MDP does not model, as E606 diagnostics at the declarations (the backend's ``accepts``),
+    and times too long in ticks for its tick-by-tick laws (E207, with a tick that fits)."""
+    from spdl.lang.limits import tick_range_problems
+
     out = []
+    for d in tick_range_problems(model, limit=MDP_MAX_TICKS, warn_above=None):
+        d.message = d.message.replace("integer backends hold", "the mdp target holds")
+        out.append(d)
     for j in model.jobs:
         if j.deadline is not None and j.name not in model.state.jobs_done:
             out.append(Diagnostic("E606", f"the mdp target does not model deadlines (job `{j.name}`): a stochastic "
@@ -202,7 +212,9 @@ class Problem:
         m = self.model
         refused = unsupported(m)
         if refused:
-            raise MdpError(refused[0].message + (f" (and {len(refused) - 1} more)" if len(refused) > 1 else ""))
+            first = refused[0]
+            more = f" (and {len(refused) - 1} more)" if len(refused) > 1 else ""
+            raise MdpError(first.message + more + (f": {first.help}" if first.help else ""))
         if not m.jobs and m.scenarios:
             self.notes.append("the model has no jobs, only a scenario (a job stream for the gym backend): "
                               "nothing to schedule here")

@@ -74,3 +74,16 @@ def test_the_backend_refuses_what_the_mdp_does_not_model_through_accepts():
     assert [d.code for d in found] == ["E606", "E606"]
     assert all(d.span is not None and d.span.file == "m.spd" for d in found)
     assert "deadlines" in found[0].message and "energy" in found[1].message
+
+
+def test_a_tick_too_fine_for_the_mdp_is_refused_at_once_with_a_tick_that_fits():
+    model = spdl.loads("model m { tick = 1e-9 s; }\noperation w;\nrobot r { can w = 2 s; }\njob j { plan { w } }\n")
+    from spdl import backends
+    from spdl.mdp.build import MdpError, build
+
+    started = time.perf_counter()
+    with pytest.raises(MdpError) as info:
+        build(model)
+    assert time.perf_counter() - started < 5
+    assert "the mdp target holds at most 100,000" in str(info.value) and "larger tick" in str(info.value)
+    assert [d.code for d in backends.accepts(backends.get("mdp"), model)] == ["E207"]
