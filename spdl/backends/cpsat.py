@@ -585,11 +585,22 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
     lower_bound = None
     solution: dict | None = None
     first = 0
-    if routing and len(criteria) == 1 and options.workers > 1:
-        # the routes search here, CP-SAT on the full model in a thread (its workers release the GIL)
-        routed, code, solution, lower_bound = _race(model, c, instance, options, budget, tracker, criteria[0], reserve)
+    if routing and options.workers > 1:
+        # the routes search here, CP-SAT on the full model in a thread (its workers release the GIL); with
+        # several criteria the first gets 60% of the time, then CP-SAT goes on from the better schedule
+        share = 1.0 if len(criteria) == 1 else 0.6
+        routed, code, solution, lower_bound = _race(model, c, instance, options, budget, tracker, criteria[0],
+                                                    share * max(0.0, budget.remaining() - reserve))
         status = code
         first = 1
+        if len(criteria) > 1:
+            candidates = [x for x in (routed, _as_schedule(c, solution, options)) if x is not None and not verify(model, x)]
+            if candidates:
+                best = min(candidates, key=lambda x: objective_value(model, x, criteria[0], instance))
+                c.cp.add(c.objectives[criteria[0]] <= _stage_value(c, best, criteria[0], instance))
+                c.cp.clear_hints()
+                _hint(c, best)
+                status = cp_model.FEASIBLE if status != cp_model.OPTIMAL else status
     elif routing:
         tracker.enter("routes")
         seconds = (0.6 if len(criteria) == 1 else 0.3) * max(0.0, budget.remaining() - reserve)
@@ -629,19 +640,37 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
         raise explain(model, options, budget)
     schedule: Schedule | None = None
     if status in (cp_model.OPTIMAL, cp_model.FEASIBLE) and solution is not None:
-        schedule = Schedule(status=_STATUS[status], makespan=solution["makespan"], tick=c.timing.tick,
-                            jobs=solution["jobs"], method="cpsat", duration=options.duration)
+        schedule = _as_schedule(c, solution, options, _STATUS[status])
+
+    def rank(x: Schedule) -> tuple[float, ...]:  # lexicographic, as the objective
+        return tuple(objective_value(model, x, k, instance) for k in criteria)
+
     fallback = routed if routed is not None and not verify(model, routed) else (c.warm if warm_ok else None)
-    if fallback is not None and (schedule is None or (len(criteria) == 1 and objective_value(
-            model, fallback, criteria[0], instance) < objective_value(model, schedule, criteria[0], instance))):
+    if fallback is not None and (schedule is None or rank(fallback) < rank(schedule)):
         # the routes search (or, out of time before CP-SAT reported anything, the warm start) is the best known
         schedule = fallback.model_copy(update={"status": "feasible", "method": "cpsat"})
-        if status == cp_model.OPTIMAL:  # cannot happen (CP-SAT's optimum is at most any schedule), but be safe
-            lower_bound = None
     if schedule is None:
         raise _error("E605", f"CP-SAT found no schedule within {options.time_limit:g} s (status {_STATUS.get(status, status)})",
                      help="raise --time-limit, or try --method ect for a quick schedule")
     return _finish(model, schedule, instance, criteria, lower_bound, budget, tracker, compile_seconds)
+
+
+def _as_schedule(c: Compiled, solution: dict | None, options: Options, status: str = "feasible") -> Schedule | None:
+    if solution is None:
+        return None
+    return Schedule(status=status, makespan=solution["makespan"], tick=c.timing.tick, jobs=solution["jobs"],
+                    method="cpsat", duration=options.duration)
+
+
+def _stage_value(c: Compiled, schedule: Schedule, criterion: str, instance: Instance) -> int:
+    """``criterion`` of ``schedule`` in the solver's integer units (what ``c.objectives[criterion]`` equals)."""
+    timing = c.timing
+    if criterion == "makespan":
+        return max((timing.ticks(e.end) for e in schedule.jobs), default=0)
+    if criterion == "weighted_completion":
+        weights = {j.name: j.weight for j in c.jobs}
+        return sum(int(round(weights[e.job] * WEIGHT_SCALE)) * timing.ticks(e.end) for e in schedule.jobs)
+    return int(round(objective_value(c.model, schedule, "travel", instance) / instance.tick))
 
 
 def _finish(model: ir.Model, schedule: Schedule, instance: Instance, criteria: list[str], lower_bound: float | None,
@@ -699,13 +728,12 @@ def _solve_lean(model: ir.Model, instance: Instance, options: Options, budget: B
 
 
 def _race(model: ir.Model, c: Compiled, instance: Instance, options: Options, budget: Budget, tracker: _Tracker,
-          criterion: str, reserve: float):
+          criterion: str, seconds: float):
     """The routes search in this thread, CP-SAT (the other workers) in another, both until the budget ends
     or CP-SAT proves optimality. ``(routes schedule, CP-SAT status, CP-SAT solution, bound)``."""
     expr = c.objectives[criterion]
     c.cp.minimize(expr)
     scale = _scale(criterion, c.timing.tick)
-    seconds = max(0.0, budget.remaining() - reserve)
     workers = max(1, options.workers - 1)
     solver = _solver(options, seconds, workers)
     proven = threading.Event()

@@ -261,6 +261,10 @@ class Search:
     #: weight of the tie-break (the robots' finishing times, summed) against the objective
     TIE = 1e-3
     T_START, T_END, K_MAX = 0.5, 0.02, 30
+    #: above this many jobs the times are decoded once per step and patched after each insertion
+    PATCH_ABOVE = GRANULAR
+    #: steps without a new best after which the walk restarts from the best (0: never)
+    RESTART = 100
 
     def _scalar(self, cost) -> float:
         return cost[0] * PENALTY + cost[1] + self.TIE * cost[2]
@@ -467,6 +471,7 @@ class Search:
         mean = max(1.0, sum(o.duration for opts in R.options for o in opts[:1]) / max(1, R.n))
         t_start, t_end = self.T_START * mean, self.T_END * mean
         k_max = max(2, min(self.K_MAX, R.n // 4))
+        since_best = 0
         while True:
             elapsed = time.perf_counter() - started
             if elapsed >= seconds or (should_stop is not None and self.steps % 16 == 0 and should_stop()):
@@ -488,7 +493,7 @@ class Search:
             else:
                 order.sort(key=lambda j: times[0][j])
             partial = None
-            if R.n > GRANULAR:  # one decode per step, then patched: decoding is linear in the jobs
+            if R.n > self.PATCH_ABOVE:  # one decode per step, then patched: decoding is linear in the jobs
                 partial = R.decode(new_choice, new_seqs, present)
                 if partial is None:
                     continue
@@ -505,8 +510,14 @@ class Search:
                 if cost < self.best[2]:
                     improved = cost[:2] < self.best[2][:2]
                     self.best = (list(choice), [list(s) for s in seqs], cost)
+                    since_best = 0
                     if report is not None and improved and cost[0] == 0:
                         report(time.perf_counter() - started, cost[1])
+            since_best += 1
+            if self.RESTART and since_best >= self.RESTART:  # back to the best, a fresh walk from there
+                choice, seqs, cost = list(self.best[0]), [list(x) for x in self.best[1]], self.best[2]
+                times = R.decode(choice, seqs)
+                since_best = 0
         self.cur = (choice, seqs, cost)
         return self.best
 
