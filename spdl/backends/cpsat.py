@@ -601,6 +601,10 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
                 c.cp.clear_hints()
                 _hint(c, best)
                 status = cp_model.FEASIBLE if status != cp_model.OPTIMAL else status
+    elif not routing and warm_ok and criteria[0] == "makespan":
+        # no circuits (a job shop): the warm start's makespan is the horizon, but its hint slows the proof
+        # (la06 0.24 s without it against 0.74 s, la13 0.66 against 2.9, la16 8.3 against 9.9)
+        c.cp.clear_hints()
     elif routing:
         tracker.enter("routes")
         seconds = (0.6 if len(criteria) == 1 else 0.3) * max(0.0, budget.remaining() - reserve)
