@@ -1,5 +1,7 @@
 """The routes search (ruin and recreate) on small models whose optimum is known."""
 
+from pathlib import Path
+
 import spdl
 from spdl.scheduling.dispatch import dispatch
 from spdl.scheduling.routes import Routes, improve_routes
@@ -44,3 +46,30 @@ def test_decoding_keeps_precedence_and_continuity():
     choice, seqs = routes.from_schedule(best)
     cost, *_ = routes.cost(choice, seqs)
     assert cost[0] == 0 and cost[1] * instance.tick == best.makespan
+
+
+def test_the_map_draws_every_robots_route(tmp_path):
+    import pytest
+
+    pytest.importorskip("matplotlib")
+    from spdl.scheduling.gantt import plot_map
+
+    model = spdl.loads(LINE)
+    schedule = dispatch(model, "ect", commit="early")
+    out = plot_map(model, schedule, tmp_path / "routes.svg")
+    text = out.read_text()
+    assert out.suffix == ".svg" and "a (" in text and "b (" in text
+    with pytest.raises(ValueError):
+        plot_map(model, schedule, tmp_path / "routes.pdf")
+
+
+def test_large_models_skip_the_cpsat_model(monkeypatch):
+    from spdl.backends import cpsat
+    from spdl.semantics.scenario import get_scenario, sample_project
+
+    monkeypatch.setattr(cpsat, "LEAN_ABOVE", 10)
+    model = spdl.load(Path(__file__).resolve().parents[2] / "examples" / "paper_rl.spd")
+    project = sample_project(model, get_scenario(model).model_copy(update={"jobs": 30}), seed=1)
+    schedule = cpsat.solve(project, cpsat.Options(time_limit=1.0, workers=1))
+    assert verify(project, schedule) == [] and schedule.status == "feasible" and schedule.lower_bound is None
+    assert schedule.makespan <= dispatch(project, "ect", commit="early").makespan
