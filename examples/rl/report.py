@@ -88,7 +88,8 @@ def baseline_table(tag: str) -> tuple[list[str], dict]:
 
 def group_key(run: dict) -> tuple:
     s = run["spec"]
-    return (s["algo"], s["distances"], s["query"], s["reward"], s["state"])
+    return (s["algo"], s["distances"], s["query"], s["reward"], s["state"]) + \
+        ((s["variant"],) if s.get("variant") else ())
 
 
 def groups(runs: list[dict]) -> dict[tuple, list[dict]]:
@@ -99,7 +100,7 @@ def groups(runs: list[dict]) -> dict[tuple, list[dict]]:
 
 
 def describe(key: tuple, members: list[dict], ect: float | None, rnd: float | None) -> str:
-    algo, distances, query, reward, state = key
+    algo, distances, query, reward, state = key[:5]
     means = [np.mean(finished(r["test_makespans"])) if finished(r["test_makespans"]) else np.nan for r in members]
     unfinished = sum(len(r["test_makespans"]) - len(finished(r["test_makespans"])) for r in members)
     total = sum(len(r["test_makespans"]) for r in members)
@@ -124,7 +125,8 @@ HEADER = ["| agent | mask | query | reward | distances | seeds | steps | min/run
 
 def report() -> None:
     runs = load_runs()
-    g = groups([r for r in runs if r["spec"]["algo"] != "rule"])
+    g = groups([r for r in runs if r["spec"]["algo"] != "rule" and not r["spec"].get("variant")])
+    imitation = groups([r for r in runs if r["spec"].get("variant")])
     dist_lines, dist = baseline_table("dist")
     nodist_lines, nodist = baseline_table("nodist")
     ect_d = float(np.mean(dist["ect"])) if dist else None
@@ -145,8 +147,18 @@ def report() -> None:
                 key = (algo, True, query, reward, "paper")
                 if key in g:
                     ablation.append(describe(key, g[key], ect_d, rnd_d))
+    state = HEADER[:]
+    state[0] = state[0].replace("| agent |", "| agent | state |")
+    state[1] = "|---" + state[1]
+    for st in ("paper", "full"):
+        key = ("maskppo", True, "event", "makespan", st)
+        if key in g:
+            state.append(describe(key, g[key], ect_d, rnd_d).replace("| MaskablePPO |", f"| MaskablePPO | {st} |", 1))
     learned = ["| policy | seeds | mean makespan | 95 % interval (seeds) | per-seed means | vs ect | search time |",
                "|---|---|---|---|---|---|---|"]
+    if ect_d:
+        learned.append(f"| ect (the target: 5 % below is {0.95 * ect_d:.1f}) | — | {ect_d:.1f} | (deterministic) | — | "
+                       f"+0.0 % | — |")
     rules = [r for r in runs if r["spec"]["algo"] == "rule"]
     if rules:
         means = [float(np.mean(r["test_makespans"])) for r in rules]
@@ -157,8 +169,23 @@ def report() -> None:
                        f"{', '.join(f'{v:.1f}' for v in means)} | "
                        f"{100 * (m - ect_d) / ect_d:+.1f} % | {np.mean([r['seconds'] for r in rules]) / 60:.1f} min |"
                        if ect_d else "")
+    for key in sorted(imitation):
+        members = imitation[key]
+        means = [float(np.mean(finished(r["test_makespans"]))) for r in members]
+        m, h = interval(means)
+        variant = key[5]
+        what = ("behaviour cloning of the learned rule" if variant == "bc" else
+                "behaviour cloning, then MaskablePPO fine-tuning")
+        r0 = members[0]
+        learned.append(f"| {what} (MaskablePPO MlpPolicy 128 x 128, full state + projections; "
+                       f"{r0['teacher_decisions']} teacher decisions, {r0['bc_epochs']} epochs"
+                       f"{'' if variant == 'bc' else ', ' + str(r0['timesteps'] // 1000) + 'k PPO steps'}) | "
+                       f"{','.join(str(r['seed']) for r in members)} | {m:.1f} | "
+                       f"{'± %.1f' % h if len(means) > 1 else '(1 seed)'} | {', '.join(f'{v:.1f}' for v in means)} | "
+                       f"{100 * (m - ect_d) / ect_d:+.1f} % | {np.mean([r['seconds'] for r in members]) / 60:.1f} min |"
+                       if ect_d else "")
     blocks = {"baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
-              "learned": learned}
+              "learned": learned, "state": state}
     text = DOC.read_text(encoding="utf-8")
     for name, lines in blocks.items():
         start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
