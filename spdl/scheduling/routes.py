@@ -338,7 +338,7 @@ class Search:
         for k, o in enumerate(R.options[j]):
             if (cont_prev or cont_next) and not self._continuity_ok(j, o, choice, cont_prev, cont_next):
                 continue
-            placed: list[tuple[int, int]] = []
+            placed: list[tuple[int, int, int, int]] = []  # (robot, position, start, finish estimate)
             total_key = 0.0
             worst = makespan
             for op, r in zip(o.ops, o.robots, strict=True):
