@@ -101,7 +101,7 @@ def add_commands(command) -> None:
     p = command("mdp", cmd_mdp, "the exact MDP: minimum expected makespan, optimal policy", DESCRIPTION)
     p.add_argument("file", metavar="FILE", help="a .spd file, or - for standard input")
     p.add_argument("--max-states", type=count_arg, default=MAX_STATES, metavar="N",
-                   help=f"refuse models with more states than this (default {MAX_STATES:,}, sized for 24 GiB)")
+                   help=f"refuse models with more states than this (default {MAX_STATES:,}: about 2 GiB to build)")
     p.add_argument("--state", metavar="SNAPSHOT.json",
                    help="build from a snapshot: jobs done or in progress, robots moved or down")
     p.add_argument("--format", choices=("text", "json"), default="text",

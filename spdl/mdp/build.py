@@ -43,7 +43,7 @@ WAIT = 0
 DONE = 1
 #: the one state where every job is done
 DONE_STATE = (-1,)
-#: default size guard: ~2 M states fit comfortably in 24 GiB (a few hundred bytes a state)
+#: default size guard: 2 M states take about 2 GiB to build (about 1 KB a state, measured)
 MAX_STATES = 2_000_000
 #: assignments a ready-mode commit enumerates per (job, plan) at most
 MAX_ASSIGNMENTS = 5000
@@ -800,7 +800,7 @@ def guard_message(problem: Problem, est: Estimate, limit: int, actual: int | Non
     lines.append(f"to make it smaller: a larger tick (--tick, now {tick}), fewer jobs (e.g. --state with more jobs "
                  f"done), coarser or deterministic distributions (a larger tail cut, now {problem.options.tail:g})"
                  + (", or commitments to ready jobs only (--commit ready)" if problem.options.commit == "early" else "")
-                 + "; or raise --max-states (about 300 bytes a state: 2,000,000 states take ~1 GiB)"
+                 + "; or raise --max-states (building takes about 1 KB a state: 2,000,000 states ~2 GiB)"
                  + ("" if actual is not None else ", or --force to build anyway up to --max-states"))
     return "\n".join(lines)
 
@@ -895,12 +895,15 @@ class _Enumerator:
         self.labels: list[tuple] = []
         self.expanded = 0
 
-    def run(self, deadline: float | None = None, bar=None, task=None) -> bool:
+    def run(self, deadline: float | None = None, bar=None, task=None, lines: bool = False) -> bool:
         """Expand states until done (True), the deadline passes (False); past the cap raises
-        :class:`_Overflow`."""
+        :class:`_Overflow`. ``bar``: a live progress bar; ``lines``: without one, a line on stderr
+        every :data:`QUIET_REPORT_EVERY` seconds once the build has taken :data:`QUIET_SECONDS`."""
         problem, states, index = self.problem, self.states, self.index
         cols, probs, indptr = self.cols, self.probs, self.indptr
         i = self.expanded
+        started = time.perf_counter()
+        next_report = started
         while i < len(states):
             for label, cost, succ in problem.choices(states[i]):
                 for q, t in succ:
@@ -919,12 +922,18 @@ class _Enumerator:
                 self.labels.append(label)
             self.group.append(len(self.costs))
             i += 1
-            if i % 512 == 0:
+            now = time.perf_counter()  # every state: one can take long, and the guard's probe must stop on time
+            if deadline is not None and now > deadline:
+                self.expanded = i
+                return False
+            if now >= next_report:
+                next_report = now + REPORT_EVERY
                 if bar is not None:
                     bar.update(task, states=len(states), queue=len(states) - i)
-                if deadline is not None and time.perf_counter() > deadline:
-                    self.expanded = i
-                    return False
+                elif lines and now - started >= QUIET_SECONDS:  # off a terminal: a line now and then
+                    print(f"building the MDP: {len(states):,} states, {len(states) - i:,} to expand, "
+                          f"{now - started:.0f} s", file=sys.stderr, flush=True)
+                    next_report = now + QUIET_REPORT_EVERY
         self.expanded = i
         return True
 
@@ -936,6 +945,10 @@ class _Overflow(Exception):
 
 #: seconds the guard spends building a model its bound cannot vouch for before refusing it
 PROBE_SECONDS = 0.5
+#: progress: the bar's refresh period; off a terminal, a line after this long and then this often
+REPORT_EVERY = 0.2
+QUIET_SECONDS = 5.0
+QUIET_REPORT_EVERY = 10.0
 
 
 def build(model: ir.Model, options: MdpOptions | None = None, *, force: bool = False) -> Mdp:
@@ -953,18 +966,19 @@ def build(model: ir.Model, options: MdpOptions | None = None, *, force: bool = F
     est = estimate(problem)
     enum = _Enumerator(problem, options.max_states)
     bar = _progress_bar(options.progress)
+    lines = options.progress is None and bar is None  # auto, and stderr is no terminal
     task = None
     if bar is not None:
         bar.start()
         task = bar.add_task("build", states=1, queue=1, total=None)
     try:
         if est.states > options.max_states and not force:
-            if not enum.run(time.perf_counter() + PROBE_SECONDS, bar, task):
+            if not enum.run(time.perf_counter() + PROBE_SECONDS, bar, task, lines):
                 raise ModelTooLarge(guard_message(problem, est, options.max_states,
                                                   probe=(len(enum.states), len(enum.states) - enum.expanded)),
                                     est.states, est.contributors)
         else:
-            enum.run(None, bar, task)
+            enum.run(None, bar, task, lines)
     except _Overflow as overflow:
         raise ModelTooLarge(guard_message(problem, est, options.max_states, actual=overflow.reached),
                             est.states, est.contributors) from None

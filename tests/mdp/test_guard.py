@@ -87,3 +87,18 @@ def test_a_tick_too_fine_for_the_mdp_is_refused_at_once_with_a_tick_that_fits():
     assert time.perf_counter() - started < 5
     assert "the mdp target holds at most 100,000" in str(info.value) and "larger tick" in str(info.value)
     assert [d.code for d in backends.accepts(backends.get("mdp"), model)] == ["E207"]
+
+
+def test_a_long_build_off_a_terminal_says_how_far_it_is(monkeypatch, capsys):
+    from spdl.mdp import build as mdp_build
+
+    monkeypatch.setattr(mdp_build, "QUIET_SECONDS", 0.0)
+    monkeypatch.setattr(mdp_build, "REPORT_EVERY", 0.0)
+    monkeypatch.setattr(mdp_build, "QUIET_REPORT_EVERY", 0.0)
+    monkeypatch.setattr(mdp_build, "_progress_bar", lambda enabled: None)
+    model = spdl.loads("operation w;\nrobot r { can w = uniform(1, 3) s; }\nrobot q { can w = 2 s; }\n"
+                       "job a { plan { w } }\njob b { plan { w } }\n")
+    mdp_build.build(model, mdp_build.MdpOptions(progress=None))
+    assert "building the MDP:" in capsys.readouterr().err
+    mdp_build.build(model, mdp_build.MdpOptions(progress=False))
+    assert capsys.readouterr().err == ""
