@@ -23,6 +23,34 @@ from spdl.semantics.timing import Timing
 PENALTY = 1_000_000
 
 
+#: above this many jobs the search asks the instance for travel instead of tabulating every pair
+DENSE_JOBS = 300
+
+
+class _Lookup:
+    """``lookup[r][a][b]``: the instance's travel for robot ``r`` from job ``a``'s end to job ``b``'s start."""
+
+    def __init__(self, instance: Instance):
+        self.instance = instance
+
+    def __getitem__(self, r: int) -> _Lookup._Robot:
+        return _Lookup._Robot(self.instance, r)
+
+    class _Robot:
+        def __init__(self, instance: Instance, r: int):
+            self.instance, self.r = instance, r
+
+        def __getitem__(self, a: int) -> _Lookup._From:
+            return _Lookup._From(self.instance, self.r, self.instance.jobs[a].end)
+
+    class _From:
+        def __init__(self, instance: Instance, r: int, where: int):
+            self.instance, self.r, self.where = instance, r, where
+
+        def __getitem__(self, b: int) -> int:
+            return self.instance.travel(self.r, self.where, self.instance.jobs[b].start)
+
+
 class _Problem:
     """The search's view of the instance: options, precedence, start states and travel as lists."""
 
@@ -44,8 +72,13 @@ class _Problem:
         self.loc0 = [r.location for r in instance.robots]
         travel = instance.travel
         self.start_travel = [[travel(r.index, r.location, spec.start) for spec in self.specs] for r in instance.robots]
-        self.travel = [[[travel(r.index, a.end, b.start) for b in self.specs] for a in self.specs]
-                       for r in instance.robots]
+        #: travel from job a's end to job b's start, per robot: dense lists up to DENSE_JOBS jobs, else looked up
+        self.travel: list[list[list[int]]] | _Lookup
+        if len(self.specs) <= DENSE_JOBS:
+            self.travel = [[[travel(r.index, a.end, b.start) for b in self.specs] for a in self.specs]
+                           for r in instance.robots]
+        else:
+            self.travel = _Lookup(instance)
         self.continuity = list(instance.continuity)
         self.capacity = [r.capacity for r in instance.robots]
         self.uses_energy = instance.uses_energy
