@@ -72,6 +72,8 @@ class Routes:
             self.cont_in.setdefault(b, []).append((a, op))
         self.criterion = criterion
         self.weights = [j.weight for j in instance.job_objs]
+        #: no job waits for another: routes decode one robot at a time
+        self.independent = all(not spec.preds and all(len(o.robots) == 1 for o in spec.options) for spec in specs)
         table = instance.locations.table
         coords = [None if (loc := table[s]) is None else loc.coords for s in self.start_loc]
         dims = {len(c) for c in coords if c}
@@ -87,6 +89,8 @@ class Routes:
     # ------------------------------------------------------------------ decoding
     def decode(self, choice: list[int], seqs: list[list[int]], present: list[bool] | None = None):
         """``(start, end, finish per robot)``, or ``None`` when the sequences deadlock with precedence."""
+        if self.independent:
+            return self._decode_routes(choice, seqs)
         n, options = self.n, self.options
         start, end = [0] * n, [0] * n
         count = [0] * n
@@ -145,6 +149,26 @@ class Routes:
         if done != total:
             return None
         return start, end, avail
+
+    def _decode_routes(self, choice: list[int], seqs: list[list[int]]):
+        """The same rules when no job waits for another (no precedence, one robot per option): each robot's
+        route on its own. Jobs on no route keep 0."""
+        n, options, travel, none = self.n, self.options, self.travel, self.none
+        release, start_loc, end_loc = self.release, self.start_loc, self.end_loc
+        start, end = [0] * n, [0] * n
+        finish = list(self.free0)
+        for r, seq in enumerate(seqs):
+            t, where = finish[r], self.loc0[r]
+            for j in seq:
+                s = t + travel(r, where, start_loc[j])
+                if release[j] > s:
+                    s = release[j]
+                t = s + options[j][choice[j]].duration
+                start[j], end[j] = s, t
+                if end_loc[j] != none:
+                    where = end_loc[j]
+            finish[r] = t
+        return start, end, finish
 
     def cost(self, choice: list[int], seqs: list[list[int]]):
         """``(penalty, primary, tie-break)``, plus the decoded times; ``None`` on a deadlock."""
