@@ -154,6 +154,10 @@ def report() -> None:
         key = ("maskppo", True, "event", "makespan", st)
         if key in g:
             state.append(describe(key, g[key], ect_d, rnd_d).replace("| MaskablePPO |", f"| MaskablePPO | {st} |", 1))
+    long_runs = [json.loads(p.read_text()) for p in sorted((RESULTS / "long").glob("*.json"))]
+    longer = HEADER[:]
+    for key, members in sorted(groups(long_runs).items()):
+        longer.append(describe(key, members, ect_d if key[1] else ect_n, rnd_d if key[1] else rnd_n))
     learned = ["| policy | seeds | mean makespan | 95 % interval (seeds) | per-seed means | vs ect | search time |",
                "|---|---|---|---|---|---|---|"]
     if ect_d:
@@ -184,8 +188,18 @@ def report() -> None:
                        f"{'± %.1f' % h if len(means) > 1 else '(1 seed)'} | {', '.join(f'{v:.1f}' for v in means)} | "
                        f"{100 * (m - ect_d) / ect_d:+.1f} % | {np.mean([r['seconds'] for r in members]) / 60:.1f} min |"
                        if ect_d else "")
-    blocks = {"baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
-              "learned": learned, "state": state}
+    trained = [r for r in runs + long_runs if r["spec"]["algo"] != "rule"]
+    budget = [f"* {len(trained)} training runs ({sum(1 for r in trained if not r['spec'].get('variant'))} from scratch), "
+              f"{sum(r['timesteps'] for r in trained) / 1e6:.2f} M env steps in all, "
+              f"{sum(r['seconds'] for r in trained) / 3600:.2f} h of training wall time and "
+              f"{sum(r.get('eval_seconds', 0) for r in trained) / 3600:.2f} h of test evaluation (two at a time);",
+              f"* training speed with 2 subprocess workers on the loaded machine: "
+              f"{min(r['steps_per_second'] for r in trained if 'steps_per_second' in r):.0f}–"
+              f"{max(r['steps_per_second'] for r in trained if 'steps_per_second' in r):.0f} env steps/s per run "
+              f"(learner included);" if any("steps_per_second" in r for r in trained) else "",
+              f"* {len(rules)} CEM rule searches, {sum(r['seconds'] for r in rules) / 60:.0f} min in all."]
+    blocks = {"budget": budget, "baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
+              "learned": learned, "state": state, "long": longer}
     text = DOC.read_text(encoding="utf-8")
     for name, lines in blocks.items():
         start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
@@ -195,7 +209,7 @@ def report() -> None:
             text = f"{head}{start}\n" + "\n".join(lines) + f"\n{end}{tail}"
         print(f"## {name}\n" + "\n".join(lines) + "\n")
     DOC.write_text(text, encoding="utf-8")
-    curves(g, dist)
+    curves(g, dist, groups(long_runs), imitation)
 
 
 def binned(run: dict, edges: np.ndarray) -> np.ndarray:
@@ -211,7 +225,7 @@ def binned(run: dict, edges: np.ndarray) -> np.ndarray:
     return out
 
 
-def curves(g: dict, dist: dict) -> None:
+def curves(g: dict, dist: dict, long_g: dict | None = None, imitation: dict | None = None) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -249,6 +263,21 @@ def curves(g: dict, dist: dict) -> None:
         fig.suptitle("Ablation with distances: training makespan per episode (20 bins)")
         fig.tight_layout()
         fig.savefig(IMG / "rl-ablation.png", dpi=100)
+        plt.close(fig)
+    extra = {**(long_g or {}), **{k: v for k, v in (imitation or {}).items() if any(r["curve"] for r in v)}}
+    full = ("maskppo", True, "event", "makespan", "full")
+    if full in g:
+        extra[full] = g[full]
+    if extra:
+        keys = sorted(extra)
+        fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.4), squeeze=False)
+        for ax, k in zip(axes[0], keys, strict=True):
+            label = {"bc": "cloned", "bc-ppo": "cloned + PPO fine-tuning"}.get(k[5] if len(k) > 5 else "", "")
+            panel(ax, extra[k], f"{ALGO_NAMES[k[0]]}, query={k[2]}, reward={k[3]}, state={k[4]}"
+                                f"{', ' + label if label else ''}, {max(r['timesteps'] for r in extra[k]) // 1000}k")
+        axes[0, 0].legend(fontsize=6)
+        fig.tight_layout()
+        fig.savefig(IMG / "rl-extra.png", dpi=100)
         plt.close(fig)
     paper_keys = [k for k in g if k[0] not in ("maskppo",) and k[2] == "step" and k[3] in ("expanded", "base")
                   and k[4] == "paper"]
