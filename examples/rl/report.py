@@ -80,7 +80,7 @@ def baseline_table(tag: str) -> tuple[list[str], dict]:
                      f"{100 * (m - ect) / ect:+.1f} % |")
     if "cpsat-offline_lower_bound" in rows:
         b = [v for v in rows["cpsat-offline_lower_bound"] if v is not None]
-        if b:
+        if b and max(b) > 0:
             lines.append(f"| CP-SAT lower bound (a bound, not a schedule) | {np.mean(b):.1f} | | | {min(b):.0f} | "
                          f"{max(b):.0f} | |")
     return lines, rows
@@ -238,7 +238,10 @@ def curves(g: dict, dist: dict, long_g: dict | None = None, imitation: dict | No
         edges = np.linspace(0, top, 21)
         x = 0.5 * (edges[1:] + edges[:-1])
         ys = np.asarray([binned(r, edges) for r in members])
-        with np.errstate(all="ignore"):
+        import warnings
+
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
             mean = np.nanmean(ys, axis=0)
             lo, hi = np.nanmin(ys, axis=0), np.nanmax(ys, axis=0)
         ax.fill_between(x, lo, hi, color="C0", alpha=0.25, label=f"min-max over {len(members)} seed(s)")

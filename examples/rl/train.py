@@ -345,6 +345,8 @@ def main() -> None:
     p = sub.add_parser("bench-vec")
     p.add_argument("--steps", type=int, default=20_000)
     sub.add_parser("report")
+    p = sub.add_parser("all", help="everything of docs/experiments.md, one run after another (hours)")
+    p.add_argument("--steps", type=int, default=50_000)
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if args.command == "train":
@@ -359,10 +361,40 @@ def main() -> None:
             baselines(distances, args.cpsat_offline, args.cpsat_window, parse_range(args.projects))
     elif args.command == "bench-vec":
         bench_vec(args.steps)
+    elif args.command == "all":
+        run_all(args.steps)
     else:
         from report import report
 
         report()
+
+
+def run_all(steps: int) -> None:
+    """The runs of docs/experiments.md in sequence: baselines, the paper's configuration, the ablation
+    (3 seeds), the state comparison, the learned rule (3 seeds) and its clone, the report."""
+    import subprocess
+
+    for distances in (True, False):
+        baselines(distances, 2.0, 0.5)
+    for algo, n in (("a2c", steps), ("ddpg", 20_000), ("td3", 20_000), ("sac", 15_000)):
+        train(env_spec(algo, True, "step", "expanded", "paper"), n, 0)
+    train(env_spec("ppo", True, "step", "base", "paper"), steps, 0)
+    train(env_spec("ppo", False, "step", "expanded", "paper"), steps, 0)
+    for seed in range(3):
+        for algo in ("ppo", "maskppo"):
+            for query in ("step", "event"):
+                for reward in ("expanded", "makespan"):
+                    train(env_spec(algo, True, query, reward, "paper"), steps, seed)
+    train(env_spec("maskppo", True, "event", "makespan", "full"), steps, 0)
+    here = Path(__file__).resolve().parent
+    for seed in range(3):
+        subprocess.run([sys.executable, str(here / "rule_search.py"), "--seed", str(seed), "--generations", "30",
+                        "--projects", "24"], check=True)
+    teacher = min(RUNS.glob("rule-dist-event-cem-f11-s*.json"), key=lambda p: json.loads(p.read_text())["validation"])
+    subprocess.run([sys.executable, str(here / "imitate.py"), "--teacher", str(teacher), "--seed", "0"], check=True)
+    from report import report
+
+    report()
 
 
 if __name__ == "__main__":
