@@ -6,9 +6,13 @@ The formatter prints this tree back (so loops, parameters and comments survive
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, ClassVar, Generic, TypeVar
 
 from spdl.diagnostics import Span
+
+R = TypeVar("R")
 
 # ---------------------------------------------------------------- expressions
 
@@ -270,3 +274,47 @@ class File:
     statements: list[Stmt]
     comments: list[Comment] = field(default_factory=list)
     source: str = ""
+
+
+# ---------------------------------------------------------------- visiting
+class Visitor(Generic[R]):
+    """Dispatch on a syntax node's class: ``visit(node, *args)`` calls ``visit_<ClassName>(node, *args)``.
+
+    Every stage that treats node kinds differently (the expander, the formatter, the language
+    server's index) is a visitor, so a new kind of node is one method in each, found by name, and
+    :meth:`unhandled` lists the node classes a visitor does not handle (a test asks it)."""
+
+    #: the node classes a visitor is meant to handle (checked by :meth:`unhandled`)
+    handles: ClassVar[tuple[type, ...]] = ()
+    _dispatch: ClassVar[dict[type, Callable[..., Any]]]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls._dispatch = {}
+
+    def visit(self, node: Any, *args: Any) -> R:
+        return self.method_for(node)(self, node, *args)  # type: ignore[no-any-return]
+
+    def method_for(self, node: Any) -> Callable[..., Any]:
+        """The (unbound) method that handles ``node``: for recursive walks that should not pay a
+        stack frame per level for the dispatch (call it as ``method(self, node, ...)``)."""
+        table = type(self)._dispatch
+        method = table.get(type(node))
+        if method is None:
+            method = table[type(node)] = getattr(type(self), f"visit_{type(node).__name__}", type(self).generic_visit)
+        return method
+
+    def generic_visit(self, node: Any, *args: Any) -> R:
+        raise TypeError(f"{type(self).__name__} does not handle a {type(node).__name__} node")
+
+    @classmethod
+    def unhandled(cls) -> list[str]:
+        """The classes of :attr:`handles` with no ``visit_`` method."""
+        return [k.__name__ for k in cls.handles if not hasattr(cls, f"visit_{k.__name__}")]
+
+
+#: the node classes of each family (the members of the unions above)
+EXPRESSIONS: tuple[type, ...] = (Number, String, Bool, Ref, Call, ListExpr, TupleExpr, Table, WithUnit, BinOp, UnaryOp)
+ITEMS: tuple[type, ...] = (Property, UnitSetting, Ability, Plan)
+STATEMENTS: tuple[type, ...] = (ModelDecl, Include, Param, OperationDecl, Decl, Precedence, Continuity, Distance, State,
+                                For, If)

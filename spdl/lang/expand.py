@@ -184,7 +184,11 @@ class _Docs:
         return [span for line, (_, span) in self.by_next_line.items() if line not in self.used]
 
 
-class Expander:
+class Expander(ast.Visitor[None]):
+    """Statements are expanded by kind, one ``visit_`` method each (:class:`spdl.lang.ast.Visitor`)."""
+
+    handles = ast.STATEMENTS
+
     def __init__(self, read=None, include_path: Sequence[str | os.PathLike[str]] | None = None,
                  max_bytes: int | None = None, params: dict[str, str] | None = None):
         #: a custom reader (the language server's open buffers) or the guarded default
@@ -371,106 +375,122 @@ class Expander:
         try:
             for s in statements:
                 self._tick(s.span)
-                try:
-                    self._stmt(s, env, file, stack, loop)
+                try:  # the visitor's method called directly: deep nesting pays no extra frame per level
+                    self.method_for(s)(self, s, env, file, stack, loop)
                 except EvalError as error:
                     self._eval_error(error, loop)
         finally:
             self.depth -= 1
-    def _stmt(self, s: ast.Stmt, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+    def visit_Include(self, s: ast.Include, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        included = self._include_cached(s, file.path, stack)
+        # a file is expanded once (once per loop iteration inside a loop): including a
+        # shared file from two places must not declare everything in it twice
+        if included is not None:
+            once = (included.path, _iteration(loop))
+            if once not in self.included_once:
+                self.included_once.add(once)
+                self._walk(included.statements, env, included, stack + [included.path], loop)
+
+    def visit_ModelDecl(self, s: ast.ModelDecl, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
         docs = self.docs[file.path]
         out = self.out
-        if isinstance(s, ast.Include):
-            included = self._include_cached(s, file.path, stack)
-            # a file is expanded once (once per loop iteration inside a loop): including a
-            # shared file from two places must not declare everything in it twice
-            if included is not None:
-                once = (included.path, _iteration(loop))
-                if once not in self.included_once:
-                    self.included_once.add(once)
-                    self._walk(included.statements, env, included, stack + [included.path], loop)
-        elif isinstance(s, ast.ModelDecl):
-            if out.model_name is None:
-                out.model_name = s.name
-                out.model_doc = docs.take(s.span.line)
-            for item in s.items:
-                if isinstance(item, ast.Property):
-                    out.settings.append(self._checked_property(item, env, loop))
-        elif isinstance(s, ast.Param):
-            scope = env.scopes[-1]
-            if s.name in scope and not loop:
-                first = env.spans[-1].get(s.name)
-                self._diag("E102", f"parameter `{s.name}` is declared twice", s.name_span,
-                           notes=[f"first declared at {first}"] if first else None)
-            value = s.value
-            if s.name in self.overrides and len(env.scopes) == 1 and not loop:
-                value = self.overrides.pop(s.name)  # -D NAME=VALUE, evaluated as if written here
+        if out.model_name is None:
+            out.model_name = s.name
+            out.model_doc = docs.take(s.span.line)
+        for item in s.items:
+            if isinstance(item, ast.Property):
+                out.settings.append(self._checked_property(item, env, loop))
+
+    def visit_Param(self, s: ast.Param, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        docs = self.docs[file.path]
+        scope = env.scopes[-1]
+        if s.name in scope and not loop:
+            first = env.spans[-1].get(s.name)
+            self._diag("E102", f"parameter `{s.name}` is declared twice", s.name_span,
+                       notes=[f"first declared at {first}"] if first else None)
+        value = s.value
+        if s.name in self.overrides and len(env.scopes) == 1 and not loop:
+            value = self.overrides.pop(s.name)  # -D NAME=VALUE, evaluated as if written here
+        try:
+            scope[s.name] = self.evaluator.eval(value, env)
+        except EvalError as error:
+            # report it once; later uses of the parameter are dropped quietly
+            self._eval_error(error, loop)
+            scope[s.name] = Failed(s.name_span)
+        docs.take(s.span.line)
+        self.param_spans.setdefault(s.name_span, s.name)
+        env.declared[s.name] = s.name_span
+        env.spans[-1][s.name] = s.name_span
+
+    def visit_OperationDecl(self, s: ast.OperationDecl, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        docs = self.docs[file.path]
+        out = self.out
+        doc = docs.take(s.span.line)
+        for name, span in s.names:
+            out.operations.append((name, span, doc))
+
+    def visit_Decl(self, s: ast.Decl, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        docs = self.docs[file.path]
+        out = self.out
+        name = self._name(s.name, env)
+        items: list[FlatItem] = []
+        for item in s.items:
+            if isinstance(item, ast.Property):
+                items.append(self._checked_property(item, env, loop))
+                continue
             try:
-                scope[s.name] = self.evaluator.eval(value, env)
+                items.append(self._item(item, env, loop))
             except EvalError as error:
-                # report it once; later uses of the parameter are dropped quietly
                 self._eval_error(error, loop)
-                scope[s.name] = Failed(s.name_span)
-            docs.take(s.span.line)
-            self.param_spans.setdefault(s.name_span, s.name)
-            env.declared[s.name] = s.name_span
-            env.spans[-1][s.name] = s.name_span
-        elif isinstance(s, ast.OperationDecl):
-            doc = docs.take(s.span.line)
-            for name, span in s.names:
-                out.operations.append((name, span, doc))
-        elif isinstance(s, ast.Decl):
-            name = self._name(s.name, env)
-            items: list[FlatItem] = []
-            for item in s.items:
-                if isinstance(item, ast.Property):
-                    items.append(self._checked_property(item, env, loop))
-                    continue
-                try:
-                    items.append(self._item(item, env, loop))
-                except EvalError as error:
-                    self._eval_error(error, loop)
-            out.decls.append(FlatDecl(s.kind, name, s.name.span, s.span, items, docs.take(s.span.line), _iteration(loop)))
-        elif isinstance(s, ast.Precedence):
-            for chain in s.chains:
-                groups = [self._group(g, env) for g in chain]
-                for left, right in zip(groups, groups[1:], strict=False):
-                    for a in left:
-                        for b in right:
-                            out.arcs.append(FlatArc(a, b, s.span))
-        elif isinstance(s, ast.Continuity):
-            out.continuity.append(
-                FlatContinuity(self._ref(s.source, env), self._ref(s.target, env), self._ref(s.operation, env), s.span)
-            )
-        elif isinstance(s, ast.Distance):
-            out.distances.append(
-                FlatDistance(self._ref(s.a, env), self._ref(s.b, env), s.symmetric, self.evaluator.eval(s.value, env), s.span)
-            )
-        elif isinstance(s, ast.State):
-            for state_item in s.items:
-                try:
-                    out.state.append(
-                        FlatStateItem(self._ref(state_item.target, env), state_item.attribute,
-                                      self.evaluator.eval(state_item.value, env), state_item.span, state_item.attribute_span)
-                    )
-                except EvalError as error:
-                    self._eval_error(error, loop)
-        elif isinstance(s, ast.For):
-            self._for(s, env, file, stack, loop)
-        elif isinstance(s, ast.If):
-            condition = self.evaluator.eval(s.condition, env)
-            if not isinstance(condition, BoolV):
-                raise EvalError("E204", f"an `if` needs a boolean, found {describe(condition)}", s.condition.span)
-            branch = s.then if condition.value else (s.otherwise or [])
-            env.scopes.append({})
-            env.spans.append({})
+        out.decls.append(FlatDecl(s.kind, name, s.name.span, s.span, items, docs.take(s.span.line), _iteration(loop)))
+
+    def visit_Precedence(self, s: ast.Precedence, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        out = self.out
+        for chain in s.chains:
+            groups = [self._group(g, env) for g in chain]
+            for left, right in zip(groups, groups[1:], strict=False):
+                for a in left:
+                    for b in right:
+                        out.arcs.append(FlatArc(a, b, s.span))
+
+    def visit_Continuity(self, s: ast.Continuity, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        out = self.out
+        out.continuity.append(
+            FlatContinuity(self._ref(s.source, env), self._ref(s.target, env), self._ref(s.operation, env), s.span)
+        )
+
+    def visit_Distance(self, s: ast.Distance, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        out = self.out
+        out.distances.append(
+            FlatDistance(self._ref(s.a, env), self._ref(s.b, env), s.symmetric, self.evaluator.eval(s.value, env), s.span)
+        )
+
+    def visit_State(self, s: ast.State, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        out = self.out
+        for state_item in s.items:
             try:
-                self._walk(branch, env, file, stack, loop)
-            finally:
-                env.scopes.pop()
-                env.spans.pop()
-        else:  # pragma: no cover - the parser produces nothing else
-            raise AssertionError(type(s))
+                out.state.append(
+                    FlatStateItem(self._ref(state_item.target, env), state_item.attribute,
+                                  self.evaluator.eval(state_item.value, env), state_item.span, state_item.attribute_span)
+                )
+            except EvalError as error:
+                self._eval_error(error, loop)
+
+    def visit_For(self, s: ast.For, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        self._for(s, env, file, stack, loop)
+
+    def visit_If(self, s: ast.If, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        condition = self.evaluator.eval(s.condition, env)
+        if not isinstance(condition, BoolV):
+            raise EvalError("E204", f"an `if` needs a boolean, found {describe(condition)}", s.condition.span)
+        branch = s.then if condition.value else (s.otherwise or [])
+        env.scopes.append({})
+        env.spans.append({})
+        try:
+            self._walk(branch, env, file, stack, loop)
+        finally:
+            env.scopes.pop()
+            env.spans.pop()
 
     def _include_cached(self, s: ast.Include, path: str, stack: list[str]) -> ast.File | None:
         key = _include_key(s.path, path)
