@@ -185,7 +185,7 @@ def report() -> None:
                        f"{r0['teacher_decisions']} teacher decisions, {r0['bc_epochs']} epochs"
                        f"{'' if variant == 'bc' else ', ' + str(r0['timesteps'] // 1000) + 'k PPO steps'}) | "
                        f"{','.join(str(r['seed']) for r in members)} | {m:.1f} | "
-                       f"{'± %.1f' % h if len(means) > 1 else '(1 seed)'} | {', '.join(f'{v:.1f}' for v in means)} | "
+                       f"{f'± {h:.1f}' if len(means) > 1 else '(1 seed)'} | {', '.join(f'{v:.1f}' for v in means)} | "
                        f"{100 * (m - ect_d) / ect_d:+.1f} % | {np.mean([r['seconds'] for r in members]) / 60:.1f} min |"
                        if ect_d else "")
     trained = [r for r in runs + long_runs if r["spec"]["algo"] != "rule"]

@@ -142,7 +142,6 @@ def search(seed: int, generations: int, population: int = 16, elite: int = 4, pr
     mean = np.zeros(n_features)
     std = np.full(n_features, 0.5)
     history = []
-    best = (np.inf, mean.copy())
     started = time.perf_counter()
     for g in range(generations):
         options = [{"project_seed": int(s)} for s in rng.integers(1000, 2**31 - 1, size=projects)]

@@ -77,7 +77,7 @@ def paper_state_indices(env: gym.Env) -> np.ndarray:
     if base.observation_kind != "flat":
         raise ValueError("PaperState needs observation='flat'")
     obs = base._obs
-    nt, dims = obs.n_types, obs.dims
+    nt = obs.n_types
     R, V = base.sim.n_robots, base.visible
     out: list[int] = []
     for r in range(R):  # robot row: idle, busy, down, reserved, type one-hot, remaining, location

@@ -54,9 +54,9 @@ def test_test_project_runs_in_the_env():
 
 
 def test_learned_rule_with_zero_weights_is_ect():
-    import spdl
     from rule_search import FEATURES, LearnedRule
 
+    import spdl
     from spdl.gym import AssemblyEnv, ECTPolicy
     from spdl.gym.simulate import run_episode
 
@@ -70,9 +70,9 @@ def test_learned_rule_with_zero_weights_is_ect():
 
 
 def test_window_cpsat_finishes_and_is_valid():
-    import spdl
     from baselines import WindowCPSAT
 
+    import spdl
     from spdl.gym import AssemblyEnv
     from spdl.gym.simulate import run_episode
 
@@ -90,7 +90,8 @@ COMMITTED = sorted((RL / "results" / "runs").glob("*.json"))
 
 @pytest.mark.parametrize("path", [p for p in COMMITTED if "rule" in p.name][:1] +
                          [p for p in COMMITTED if p.name.startswith("maskppo-dist-event")][:1] +
-                         [p for p in COMMITTED if p.name.startswith("ppo-dist-step-expanded")][:1],
+                         [p for p in COMMITTED if p.name.startswith("ppo-dist-step-expanded")][:1] +
+                         [p for p in COMMITTED if p.name.startswith("maskppo-dist-event-makespan-bc-s")][:1],
                          ids=lambda p: p.stem)
 def test_evaluate_reproduces_a_committed_row(path, capsys):
     if not path.name.startswith("rule"):
