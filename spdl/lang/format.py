@@ -87,37 +87,100 @@ def _at_least(e: ast.Expr, level: int) -> str:
     return text if _level(e) >= level else f"({text})"
 
 
-def format_expr(e: ast.Expr) -> str:
-    """One expression in canonical form."""
-    if isinstance(e, ast.Number):
+class _Text(ast.Visitor[str]):
+    """Canonical text of an expression, an item or a one-line statement: one method per node kind."""
+
+    handles = ast.EXPRESSIONS + ast.ITEMS + (ast.StateItem, ast.Include, ast.Param, ast.OperationDecl,
+                                             ast.Precedence, ast.Continuity, ast.Distance)
+
+    # expressions
+    def visit_Number(self, e: ast.Number) -> str:
         return e.text
-    if isinstance(e, ast.String):
+
+    def visit_String(self, e: ast.String) -> str:
         return quote(e.value)
-    if isinstance(e, ast.Bool):
+
+    def visit_Bool(self, e: ast.Bool) -> str:
         return "true" if e.value else "false"
-    if isinstance(e, ast.Ref):
+
+    def visit_Ref(self, e: ast.Ref) -> str:
         return e.name + "".join(f"[{format_expr(i)}]" for i in e.indices)
-    if isinstance(e, ast.Call):
+
+    def visit_Call(self, e: ast.Call) -> str:
         return f"{e.func}({', '.join(format_expr(a) for a in e.args)})"
-    if isinstance(e, ast.ListExpr):
+
+    def visit_ListExpr(self, e: ast.ListExpr) -> str:
         return "[" + ", ".join(format_expr(i) for i in e.items) + "]"
-    if isinstance(e, ast.TupleExpr):
+
+    def visit_TupleExpr(self, e: ast.TupleExpr) -> str:
         if len(e.items) == 1:
             return f"({format_expr(e.items[0])},)"
         return "(" + ", ".join(format_expr(i) for i in e.items) + ")"
-    if isinstance(e, ast.Table):
+
+    def visit_Table(self, e: ast.Table) -> str:
         return "{" + ", ".join(f"{format_expr(k)}: {format_expr(v)}" for k, v in e.entries) + "}"
-    if isinstance(e, ast.WithUnit):
+
+    def visit_WithUnit(self, e: ast.WithUnit) -> str:
         return f"{_at_least(e.expr, _ATOM)} {e.unit}"
-    if isinstance(e, ast.UnaryOp):
+
+    def visit_UnaryOp(self, e: ast.UnaryOp) -> str:
         if e.op == "not":
             return "not " + _at_least(e.operand, _NOT)
         operand = _at_least(e.operand, _NEG)
         return "-" + (" " + operand if operand.startswith("-") else operand)
-    if isinstance(e, ast.BinOp):
+
+    def visit_BinOp(self, e: ast.BinOp) -> str:
         _, left, right = _BINARY[e.op]
         return f"{_at_least(e.left, left)} {e.op} {_at_least(e.right, right)}"
-    raise TypeError(f"not an expression: {e!r}")
+
+    # items
+    def visit_Property(self, item: ast.Property) -> str:
+        return f"{item.key} = {format_expr(item.value)};"
+
+    def visit_UnitSetting(self, item: ast.UnitSetting) -> str:
+        return f"unit {item.dimension} = {item.unit};"
+
+    def visit_Ability(self, item: ast.Ability) -> str:
+        return f"can {format_expr(item.operation)} = {', '.join(format_expr(v) for v in item.values)};"
+
+    def visit_Plan(self, item: ast.Plan) -> str:
+        ops = ", ".join(format_expr(op.operation) + (f" by {format_expr(op.by)}" if op.by is not None else "") for op in item.ops)
+        return f"plan {item.name + ' ' if item.name else ''}{{ {ops} }}"
+
+    def visit_StateItem(self, item: ast.StateItem) -> str:
+        return f"{format_expr(item.target)}.{item.attribute} = {format_expr(item.value)};"
+
+    # one-line statements
+    def visit_Include(self, s: ast.Include) -> str:
+        return f"include {quote(s.path)};"
+
+    def visit_Param(self, s: ast.Param) -> str:
+        return f"param {s.name} = {format_expr(s.value)};"
+
+    def visit_OperationDecl(self, s: ast.OperationDecl) -> str:
+        return "operation " + ", ".join(name for name, _ in s.names) + ";"
+
+    def visit_Precedence(self, s: ast.Precedence) -> str:
+        chains = (" -> ".join(format_expr(g) for g in chain) for chain in s.chains)
+        return "precedence " + ", ".join(chains) + ";"
+
+    def visit_Continuity(self, s: ast.Continuity) -> str:
+        return f"continuity {format_expr(s.source)} -> {format_expr(s.target)} on {format_expr(s.operation)};"
+
+    def visit_Distance(self, s: ast.Distance) -> str:
+        arrow = "<->" if s.symmetric else "->"
+        return f"distance {format_expr(s.a)} {arrow} {format_expr(s.b)} = {format_expr(s.value)};"
+
+    def generic_visit(self, node: object, *args: object) -> str:
+        raise TypeError(f"not an expression, an item or a one-line statement: {node!r}")
+
+
+_TEXT = _Text()
+
+
+def format_expr(e: ast.Expr) -> str:
+    """One expression in canonical form."""
+    return _TEXT.visit(e)
 
 
 def _iterable(it: ast.Range | ast.Expr) -> str:
@@ -127,36 +190,11 @@ def _iterable(it: ast.Range | ast.Expr) -> str:
 
 
 def _item_text(item: ast.Item | ast.StateItem) -> str:
-    if isinstance(item, ast.Property):
-        return f"{item.key} = {format_expr(item.value)};"
-    if isinstance(item, ast.UnitSetting):
-        return f"unit {item.dimension} = {item.unit};"
-    if isinstance(item, ast.Ability):
-        return f"can {format_expr(item.operation)} = {', '.join(format_expr(v) for v in item.values)};"
-    if isinstance(item, ast.Plan):
-        ops = ", ".join(format_expr(op.operation) + (f" by {format_expr(op.by)}" if op.by is not None else "") for op in item.ops)
-        return f"plan {item.name + ' ' if item.name else ''}{{ {ops} }}"
-    if isinstance(item, ast.StateItem):
-        return f"{format_expr(item.target)}.{item.attribute} = {format_expr(item.value)};"
-    raise TypeError(f"not an item: {item!r}")
+    return _TEXT.visit(item)
 
 
 def _simple_text(s: ast.Stmt) -> str:
-    if isinstance(s, ast.Include):
-        return f"include {quote(s.path)};"
-    if isinstance(s, ast.Param):
-        return f"param {s.name} = {format_expr(s.value)};"
-    if isinstance(s, ast.OperationDecl):
-        return "operation " + ", ".join(name for name, _ in s.names) + ";"
-    if isinstance(s, ast.Precedence):
-        chains = (" -> ".join(format_expr(g) for g in chain) for chain in s.chains)
-        return "precedence " + ", ".join(chains) + ";"
-    if isinstance(s, ast.Continuity):
-        return f"continuity {format_expr(s.source)} -> {format_expr(s.target)} on {format_expr(s.operation)};"
-    if isinstance(s, ast.Distance):
-        arrow = "<->" if s.symmetric else "->"
-        return f"distance {format_expr(s.a)} {arrow} {format_expr(s.b)} = {format_expr(s.value)};"
-    raise TypeError(f"not a simple statement: {s!r}")
+    return _TEXT.visit(s)
 
 
 # ---------------------------------------------------------------- layout

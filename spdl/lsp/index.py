@@ -229,7 +229,12 @@ def doc_comments(file: ast.File) -> dict[int, str]:
     return docs
 
 
-class Index:
+class Index(ast.Visitor[None]):
+    """Definitions, occurrences and scopes of every file; statements are indexed by kind, one
+    ``visit_`` method each (:class:`spdl.lang.ast.Visitor`)."""
+
+    handles = ast.STATEMENTS
+
     def __init__(self, files: dict[str, ast.File]):
         self.files = files
         self.definitions: dict[tuple, list[Definition]] = {}
@@ -284,70 +289,79 @@ class Index:
         return child
 
     def _stmts(self, statements: list[ast.Stmt], scope: Scope) -> None:
-        for s in statements:
-            self._stmt(s, scope)
+        for s in statements:  # each statement kind is a visit_ method (no extra frame per nesting level)
+            self.method_for(s)(self, s, scope)
 
-    def _stmt(self, s: ast.Stmt, scope: Scope) -> None:
-        if isinstance(s, ast.Include):
-            self._at(s.path_span, IncludeUse(include_key(s.path, self._path), self._path, s.path_span))
-        elif isinstance(s, ast.ModelDecl):
-            for item in s.items:
-                if isinstance(item, ast.Property):
-                    self._key("model", item.key, item.key_span)
-                    self._expr(item.value, MODEL_SETTINGS.get(item.key, (VALUE, ""))[0], scope)
-                elif isinstance(item, ast.UnitSetting):
-                    self._key("unit", item.dimension, item.dimension_span)
-        elif isinstance(s, ast.Param):
-            self._expr(s.value, VALUE, scope)
-            self._define(("param", s.name, scope.id), "param", s.name, s.name_span, s.span, s, scope=scope)
-        elif isinstance(s, ast.OperationDecl):
-            for name, span in s.names:
-                self._define(("operation", name), "operation", name, span, s.span, s)
-        elif isinstance(s, ast.Decl):
-            ref = s.name
-            for index in ref.indices:
-                self._expr(index, VALUE, scope)
-            label = self._table.slice(ref.span) if ref.indices else ref.name
-            self._define((s.kind, ref.name), s.kind, ref.name, ref.name_span, s.span, s, label, ref.span)
-            props = PROPERTIES.get(s.kind, {})
-            for item in s.items:
-                self._item(s.kind, props, item, scope)
-        elif isinstance(s, ast.Precedence):
-            for chain in s.chains:
-                for group in chain:
-                    self._expr(group, JOB, scope)
-        elif isinstance(s, ast.Continuity):
-            self._use(s.source, JOB, scope)
-            self._use(s.target, JOB, scope)
-            self._use(s.operation, OPERATION, scope)
-        elif isinstance(s, ast.Distance):
-            self._use(s.a, POINT, scope)
-            self._use(s.b, POINT, scope)
-            self._expr(s.value, VALUE, scope)
-        elif isinstance(s, ast.State):
-            for state_item in s.items:
-                self._use(state_item.target, STATE_TARGET, scope)
-                self._key("state", state_item.attribute, state_item.attribute_span)
-                self._expr(state_item.value, POINT if state_item.attribute == "at" else VALUE, scope)
-        elif isinstance(s, ast.For):
-            if isinstance(s.iterable, ast.Range):
-                self._expr(s.iterable.start, VALUE, scope)
-                self._expr(s.iterable.end, VALUE, scope)
-            else:
-                self._expr(s.iterable, VALUE, scope)
-            body = self._child(scope, s, "for")
-            self._define(("variable", s.var, body.id), "variable", s.var, s.var_span, s.span, s, scope=body)
-            self._stmts(s.body, body)
-        elif isinstance(s, ast.If):
-            self._expr(s.condition, VALUE, scope)
-            # the `else` body is the part of the statement from its first statement on
-            split = s.otherwise[0].span if s.otherwise else None
-            sp = s.span
-            then_span = Span(sp.file, sp.line, sp.column, split.line, split.column) if split else sp
-            self._stmts(s.then, self._child(scope, s, "then", then_span))
-            if s.otherwise and split is not None:  # (split is the else body's first span)
-                else_span = Span(sp.file, split.line, split.column, sp.end_line, sp.end_column)
-                self._stmts(s.otherwise, self._child(scope, s, "else", else_span))
+    def visit_Include(self, s: ast.Include, scope: Scope) -> None:
+        self._at(s.path_span, IncludeUse(include_key(s.path, self._path), self._path, s.path_span))
+
+    def visit_ModelDecl(self, s: ast.ModelDecl, scope: Scope) -> None:
+        for item in s.items:
+            if isinstance(item, ast.Property):
+                self._key("model", item.key, item.key_span)
+                self._expr(item.value, MODEL_SETTINGS.get(item.key, (VALUE, ""))[0], scope)
+            elif isinstance(item, ast.UnitSetting):
+                self._key("unit", item.dimension, item.dimension_span)
+
+    def visit_Param(self, s: ast.Param, scope: Scope) -> None:
+        self._expr(s.value, VALUE, scope)
+        self._define(("param", s.name, scope.id), "param", s.name, s.name_span, s.span, s, scope=scope)
+
+    def visit_OperationDecl(self, s: ast.OperationDecl, scope: Scope) -> None:
+        for name, span in s.names:
+            self._define(("operation", name), "operation", name, span, s.span, s)
+
+    def visit_Decl(self, s: ast.Decl, scope: Scope) -> None:
+        ref = s.name
+        for index in ref.indices:
+            self._expr(index, VALUE, scope)
+        label = self._table.slice(ref.span) if ref.indices else ref.name
+        self._define((s.kind, ref.name), s.kind, ref.name, ref.name_span, s.span, s, label, ref.span)
+        props = PROPERTIES.get(s.kind, {})
+        for item in s.items:
+            self._item(s.kind, props, item, scope)
+
+    def visit_Precedence(self, s: ast.Precedence, scope: Scope) -> None:
+        for chain in s.chains:
+            for group in chain:
+                self._expr(group, JOB, scope)
+
+    def visit_Continuity(self, s: ast.Continuity, scope: Scope) -> None:
+        self._use(s.source, JOB, scope)
+        self._use(s.target, JOB, scope)
+        self._use(s.operation, OPERATION, scope)
+
+    def visit_Distance(self, s: ast.Distance, scope: Scope) -> None:
+        self._use(s.a, POINT, scope)
+        self._use(s.b, POINT, scope)
+        self._expr(s.value, VALUE, scope)
+
+    def visit_State(self, s: ast.State, scope: Scope) -> None:
+        for state_item in s.items:
+            self._use(state_item.target, STATE_TARGET, scope)
+            self._key("state", state_item.attribute, state_item.attribute_span)
+            self._expr(state_item.value, POINT if state_item.attribute == "at" else VALUE, scope)
+
+    def visit_For(self, s: ast.For, scope: Scope) -> None:
+        if isinstance(s.iterable, ast.Range):
+            self._expr(s.iterable.start, VALUE, scope)
+            self._expr(s.iterable.end, VALUE, scope)
+        else:
+            self._expr(s.iterable, VALUE, scope)
+        body = self._child(scope, s, "for")
+        self._define(("variable", s.var, body.id), "variable", s.var, s.var_span, s.span, s, scope=body)
+        self._stmts(s.body, body)
+
+    def visit_If(self, s: ast.If, scope: Scope) -> None:
+        self._expr(s.condition, VALUE, scope)
+        # the `else` body is the part of the statement from its first statement on
+        split = s.otherwise[0].span if s.otherwise else None
+        sp = s.span
+        then_span = Span(sp.file, sp.line, sp.column, split.line, split.column) if split else sp
+        self._stmts(s.then, self._child(scope, s, "then", then_span))
+        if s.otherwise and split is not None:  # (split is the else body's first span)
+            else_span = Span(sp.file, split.line, split.column, sp.end_line, sp.end_column)
+            self._stmts(s.otherwise, self._child(scope, s, "else", else_span))
 
     def _item(self, kind: str, props: dict, item: ast.Item, scope: Scope) -> None:
         if isinstance(item, ast.Property):
