@@ -314,9 +314,11 @@ def verify(model: ir.Model | str | os.PathLike[str], schedule, *, state=None) ->
 
 def simulate(model: ir.Model | str | os.PathLike[str], policies=("random", "greedy", "ect"), episodes: int = 100,
              seed: int = 0, *, query: str = "event", jobs: str = "auto", scenario: str | None = None,
-             durations: str = "sample", time_limit: float = 10.0, progress: Callable[[str], None] | None = None):
+             durations: str = "sample", time_limit: float = 10.0, progress: Callable[[str], None] | None = None,
+             workers: int = 1, ray: str | None = None):
     """Makespan statistics of each policy over ``episodes`` episodes in the Gymnasium environment:
-    a list of :class:`spdl.gym.simulate.Stats` (policies: ``random``, ``greedy``, ``ect``, ``cpsat``, ``mdp``)."""
+    a list of :class:`spdl.gym.simulate.Stats` (policies: ``random``, ``greedy``, ``ect``, ``cpsat``, ``mdp``),
+    on ``workers`` local processes or on Ray (``ray``): the same results either way."""
     from spdl import backends
 
     gym = backends.get("gym")  # the Gymnasium backend runs episodes; Gymnasium loads only now
@@ -334,7 +336,8 @@ def simulate(model: ir.Model | str | os.PathLike[str], policies=("random", "gree
     model = _as_model(model)
     try:
         return gym.simulate(model, names, episodes, seed, query=query, jobs=jobs,  # type: ignore[attr-defined]
-                            scenario=scenario, durations=durations, time_limit=time_limit, progress=progress)
+                            scenario=scenario, durations=durations, time_limit=time_limit, progress=progress,
+                            workers=workers, ray=ray)
     except backends.OptionError as error:
         raise ArgumentError(str(error)) from None
 

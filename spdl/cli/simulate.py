@@ -19,6 +19,7 @@ from spdl.cli.common import (
     seconds_arg,
     seed_arg,
 )
+from spdl.cli.execute import ray_arg, workers_arg
 from spdl.diagnostics import SpdlError
 
 #: the policies ``--policy`` takes (spdl.gym.simulate.POLICIES, repeated to keep --help light)
@@ -33,7 +34,7 @@ def cmd_simulate(args) -> int:
         return EXIT_ERRORS
     model, sources = loaded
     options = dict(query=args.query, jobs=args.jobs, scenario=args.scenario, durations=args.durations,
-                   time_limit=args.time_limit)
+                   time_limit=args.time_limit, workers=args.workers, ray=args.ray)
     policies = args.policy or ["random,greedy,ect"]
     show = args.format == "text" and sys.stderr.isatty()
     try:
@@ -106,5 +107,9 @@ def add_commands(command) -> None:
                    help="sample (stochastic, default), or a statistic: mean or p1..p99 (deterministic)")
     p.add_argument("--time-limit", type=seconds_arg, default=10.0, metavar="S",
                    help="seconds per CP-SAT solve for --policy cpsat (default 10)")
+    p.add_argument("-j", "--workers", type=workers_arg, default=1, metavar="K",
+                   help="local worker processes for the episodes (default 1: in this process; same results)")
+    p.add_argument("--ray", type=ray_arg, default=None, metavar="ADDRESS",
+                   help="run the episodes on Ray (pip install 'spdl[ray]'): local, auto, or a cluster address")
     p.add_argument("--format", choices=("text", "json"), default="text",
                    help="text (a table, default) or json (statistics and every makespan)")

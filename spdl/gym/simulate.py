@@ -123,8 +123,10 @@ def _cpsat(model: ir.Model, time_limit: float, seed: int) -> Schedule:
 
 def simulate(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, *, query: str = "event",
              jobs: str = "auto", scenario: str | None = None, durations: str = "sample", time_limit: float = 10.0,
-             progress: Callable[[str], None] | None = None, env_kwargs: dict | None = None) -> list[Stats]:
-    """Makespans of each policy over ``episodes`` episodes (model time units)."""
+             progress: Callable[[str], None] | None = None, env_kwargs: dict | None = None,
+             workers: int = 1, ray: str | None = None) -> list[Stats]:
+    """Makespans of each policy over ``episodes`` episodes (model time units), on the one executor:
+    ``workers`` local processes or Ray (``ray``); the results do not depend on which."""
     out = []
     common = dict(jobs=jobs, scenario=scenario, query=query, durations=durations, distances=False,
                   observation="flat", reward="makespan", **(env_kwargs or {}))
@@ -151,14 +153,36 @@ def simulate(model: ir.Model, policies: list[str], episodes: int, seed: int = 0,
                 if progress:
                     progress(name)
         else:
-            env = AssemblyEnv(model, **common)
-            policy = _mdp_policy() if name == "mdp" else make_policy(name, seed)
-            for e in range(episodes):
-                _record(stats, run_episode(env, policy, seed=seed + e))
-                if progress:
-                    progress(name)
+            # the one executor (spdl.execution.executor): episode e has seed + e whatever the workers
+            from spdl.execution import executor
+
+            def advanced(done: int, name: str = name) -> None:
+                for _ in range(done):
+                    if progress:
+                        progress(name)
+
+            outcomes = executor.run(_episode_worker, (model, common, name, seed), range(episodes),
+                                    workers=workers, ray=ray, progress=advanced)
+            for outcome in outcomes:
+                if outcome.ok:
+                    _record(stats, outcome.value)
+                else:  # an episode that raised is counted and said, with its seed; the others stand
+                    stats.failures += 1
+                    stats.reasons.append(f"episode {outcome.index} (seed {seed + outcome.index}): {outcome.error}")
         out.append(stats)
     return out
+
+
+def _episode_worker(context: tuple) -> Callable[[int], Episode]:
+    """One process's env and policy (built once), running episode ``e`` with seed ``seed + e``."""
+    model, common, name, seed = context
+    env = AssemblyEnv(model, **common)
+    policy = _mdp_policy() if name == "mdp" else make_policy(name, seed)
+
+    def episode(e: int) -> Episode:
+        return run_episode(env, policy, seed=seed + e)
+
+    return episode
 
 
 def _record(stats: Stats, episode: Episode) -> None:
