@@ -407,7 +407,7 @@ def _refuse_placeless_jobs_between_travel(model: ir.Model, instance: Instance) -
     none = instance.locations.none
     for ri in instance.available:
         r = instance.robot_objs[ri]
-        if r.speed is None or not instance.travel_on:
+        if not instance.travels(ri):
             continue
         mine = [s for s in instance.jobs if any(ri in slot for slots in s.slots for slot in slots)]
         placed = [s for s in mine if s.start != none]
@@ -704,7 +704,7 @@ def _lean(instance: Instance, options: Options, criteria: list[str]) -> bool:
     """A model too large for the dense circuits, where robots travel: the routes search alone."""
     if len(instance.jobs) <= LEAN_ABOVE or not options.warm_start or not instance.travel_on:
         return False
-    return any(instance.robot_objs[i].speed is not None for i in instance.available)
+    return any(instance.travels(i) for i in instance.available)
 
 
 def _solve_lean(model: ir.Model, instance: Instance, options: Options, budget: Budget, tracker: _Tracker,

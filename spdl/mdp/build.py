@@ -45,8 +45,6 @@ DONE = 1
 DONE_STATE = (-1,)
 #: default size guard: 2 M states take about 2 GiB to build (about 1 KB a state, measured)
 MAX_STATES = 2_000_000
-#: assignments a ready-mode commit enumerates per (job, plan) at most
-MAX_ASSIGNMENTS = 5000
 
 COMMIT, ADVANCE, FINISHED = "commit", "advance", "done"
 
@@ -187,6 +185,9 @@ class Problem:
         self.plans: list[list[ir.Plan]] = []
         self.plan_ops: list[list[tuple[str, ...]]] = []
         self.eligible: list[list[list[tuple[int, ...]]]] = []
+        #: per job, its options (plan, robots in MDP indices), in the core's order and with its cap
+        self.job_options: list[list[tuple[int, tuple[int, ...]]]] = [
+            [(o.plan, tuple(local[r] for r in o.robots)) for o in spec.options] for spec in inst.jobs]
         for spec in inst.jobs:
             self.plans.append(list(spec.plans))
             self.plan_ops.append([tuple(op.operation for op in plan.operations) for plan in spec.plans])
@@ -436,31 +437,22 @@ class Problem:
                 continue
             held_here = {ri: self.continuity[e[2]][2] for ri, e in idle.items() if e[2] >= 0
                          and self.continuity[e[2]][1] == j}
-            for p, ops in enumerate(self.plan_ops[j]):
-                per_slot = []
-                for k, op in enumerate(ops):
-                    cands = [ri for ri in self.eligible[j][p][k] if ri in idle
-                             and (idle[ri][2] < 0 or held_here.get(ri) == op)]
-                    per_slot.append(cands)
-                if not all(per_slot):
+            # the core's one enumeration of the job's options, kept to those idle robots can take now
+            for p, combo in self.job_options[j]:
+                ops = self.plan_ops[j][p]
+                if any(ri not in idle or (idle[ri][2] >= 0 and held_here.get(ri) != op)
+                       for ri, op in zip(combo, ops, strict=True)) or not set(held_here) <= set(combo):
                     continue
-                count = 0
-                for combo in itertools.product(*per_slot):
-                    if len(set(combo)) != len(combo) or not set(held_here) <= set(combo):
-                        continue
-                    count += 1
-                    if count > MAX_ASSIGNMENTS:
-                        break
-                    js2, rs2 = js.copy(), rs.copy()
-                    ready = 0
-                    for ri in combo:
-                        loc = idle[ri][1]
-                        ready = max(ready, int(self.travel[ri, loc, self.job_start[j]]))
-                        after = self.job_end[j] if self.job_end[j] >= 0 else loc
-                        rs2[ri] = self.robot_id(("B", after, j))
-                    js2[j] = self.job_id(("F", p, tuple(combo), ready))
-                    succ = self.normalise(clock, js2, rs2)
-                    out.append(((COMMIT, j, p, tuple(enumerate(combo))), 0.0, [(1.0, succ)]))
+                js2, rs2 = js.copy(), rs.copy()
+                ready = 0
+                for ri in combo:
+                    loc = idle[ri][1]
+                    ready = max(ready, int(self.travel[ri, loc, self.job_start[j]]))
+                    after = self.job_end[j] if self.job_end[j] >= 0 else loc
+                    rs2[ri] = self.robot_id(("B", after, j))
+                js2[j] = self.job_id(("F", p, tuple(combo), ready))
+                succ = self.normalise(clock, js2, rs2)
+                out.append(((COMMIT, j, p, tuple(enumerate(combo))), 0.0, [(1.0, succ)]))
         return out
 
     def _start_in(self, clock: int, j: int, entry: tuple, js: list) -> int | None:

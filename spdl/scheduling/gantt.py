@@ -25,7 +25,7 @@ from pathlib import Path
 
 from spdl import ir
 from spdl.scheduling.schedule import Schedule, ScheduledJob
-from spdl.semantics.timing import Timing
+from spdl.semantics.instance import Instance
 
 __all__ = ["plot_gantt", "plot_map"]
 
@@ -58,32 +58,32 @@ def _abbreviations(name: str):
 
 
 def _travel_bars(model: ir.Model, schedule: Schedule, rows: dict[str, list[ScheduledJob]]) -> list[tuple[str, float, float]]:
-    """``(robot, from, to)`` for each travel before a job (times in model units)."""
+    """``(robot, from, to)`` for each travel before a job (times in model units), from the semantic core."""
     try:
-        timing = Timing(model, schedule.duration, schedule.tick)
+        instance = Instance(model, schedule.duration, tick=schedule.tick)
     except (ValueError, KeyError):  # an unknown duration statistic: travel does not depend on it
-        timing = Timing(model, "mean", schedule.tick)
-    robots = {r.name: r for r in model.robots}
+        instance = Instance(model, "mean", tick=schedule.tick)
     jobs = {j.name: j for j in model.jobs}
+    locations = instance.locations
     bars = []
     for robot, items in rows.items():
-        if robot not in robots:
+        if robot not in instance.robot_index:
             continue
-        state = model.state.robots.get(robot, ir.RobotState())
-        where = state.location or robots[robot].location
+        start = instance.robots[instance.robot_index[robot]]
+        where = start.location
         for e in sorted(items, key=lambda e: (e.start, e.end)):
             job = jobs.get(e.job)
             if job is None:
                 continue
             try:
-                ticks = timing.travel(robot, where, job.start)
+                ticks = instance.travel(start.index, where, locations.id(job.start))
             except ValueError:  # speed 0: cannot travel; nothing sensible to draw
                 ticks = 0
             if ticks:
-                travel = timing.time(ticks)
+                travel = instance.time(ticks)
                 bars.append((robot, e.start - travel, e.start))
             if job.end is not None:
-                where = job.end
+                where = locations.id(job.end)
     return bars
 
 

@@ -115,8 +115,7 @@ class _Verifier:
                 self.add("valid-robot", f"robot `{robot}` is not allowed to `{op.operation}` in job `{job.name}`",
                          [job.name], [robot])
                 ok = False
-            state = self.m.state.robots.get(robot)
-            if state is not None and not state.available:
+            if not self.instance.robots[self.instance.robot_index[robot]].available:
                 self.add("robot-down", f"job `{job.name}` uses robot `{robot}`, which is down", [job.name], [robot])
                 ok = False
         if e.start < job.release - EPS:

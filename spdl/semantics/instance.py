@@ -187,6 +187,10 @@ class Instance:
         """Ticks ``robot`` takes for ``operation`` (no carrying); ``None`` when it cannot."""
         return self._durations.get((robot, operation))
 
+    def travels(self, robot: int) -> bool:
+        """Whether ``robot`` takes time to move at all (it has a speed and travel is on)."""
+        return self.travel_on and self.robot_objs[robot].speed is not None
+
     def travel(self, robot: int, a: int, b: int) -> int:
         """Ticks for ``robot`` from location ``a`` to ``b`` (rounded up; 0 when travel is off)."""
         if not self.travel_on or a == b:
