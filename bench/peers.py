@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import resource
 import statistics
 import subprocess
@@ -105,11 +106,19 @@ def routing(instance: Instance, seconds: float) -> list[list[int]]:
 
 
 # ------------------------------------------------------------------ PyJobShop
+def _cpoptimizer_on_path() -> None:
+    """The cplex package installs the `cpoptimizer` executable next to the interpreter; docplex looks on PATH."""
+    here = str(Path(sys.executable).parent)
+    if here not in os.environ.get("PATH", "").split(os.pathsep):
+        os.environ["PATH"] = here + os.pathsep + os.environ.get("PATH", "")
+
+
 def pyjobshop(instance: Instance, seconds: float, workers: int, solver: str) -> list[list[int]]:
     """Machines = robots, one task per job with a mode per robot, travel as sequence-dependent setup times;
     each robot's start is a task fixed at its free time whose setups are the travel from its start."""
     from pyjobshop import Model
 
+    _cpoptimizer_on_path()
     m = Model()
     robots = list(instance.available)
     machines = {r: m.add_machine(name=instance.robot_objs[r].name) for r in robots}
