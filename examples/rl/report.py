@@ -192,7 +192,11 @@ def report() -> None:
     budget = [f"* {len(trained)} training runs ({sum(1 for r in trained if not r['spec'].get('variant'))} from scratch), "
               f"{sum(r['timesteps'] for r in trained) / 1e6:.2f} M env steps in all, "
               f"{sum(r['seconds'] for r in trained) / 3600:.2f} h of training wall time and "
-              f"{sum(r.get('eval_seconds', 0) for r in trained) / 3600:.2f} h of test evaluation (two at a time);",
+              f"{sum(r.get('eval_seconds', 0) for r in trained) / 3600:.2f} h of test evaluation (two to four runs at a "
+              f"time, each one learner process and 2 env workers);",
+              "* baselines: "
+              f"{', '.join(f'{k} {v:.0f} s' for k, v in json.loads((RESULTS / 'baselines-dist.json').read_text())['seconds'].items())}"
+              f" with distances (100 projects; CP-SAT 1 worker);" if (RESULTS / "baselines-dist.json").exists() else "",
               f"* training speed with 2 subprocess workers on the loaded machine: "
               f"{min(r['steps_per_second'] for r in trained if 'steps_per_second' in r):.0f}–"
               f"{max(r['steps_per_second'] for r in trained if 'steps_per_second' in r):.0f} env steps/s per run "
@@ -233,7 +237,8 @@ def curves(g: dict, dist: dict, long_g: dict | None = None, imitation: dict | No
 
     IMG.mkdir(parents=True, exist_ok=True)
 
-    def panel(ax, members, title):
+    def panel(ax, members, title, base=None):
+        base = dist if base is None else base
         top = max(r["timesteps"] for r in members)
         edges = np.linspace(0, top, 21)
         x = 0.5 * (edges[1:] + edges[:-1])
@@ -247,8 +252,8 @@ def curves(g: dict, dist: dict, long_g: dict | None = None, imitation: dict | No
         ax.fill_between(x, lo, hi, color="C0", alpha=0.25, label=f"min-max over {len(members)} seed(s)")
         ax.plot(x, mean, color="C0", label="mean over seeds")
         for name, color in (("random", "C3"), ("greedy", "C1"), ("ect", "C2")):
-            if dist:
-                ax.axhline(np.mean(dist[name]), color=color, linestyle="--", linewidth=1, label=f"{name} (test)")
+            if base:
+                ax.axhline(np.mean(base[name]), color=color, linestyle="--", linewidth=1, label=f"{name} (test)")
         ax.set_title(title, fontsize=8)
         ax.set_xlabel("timesteps", fontsize=7)
         ax.set_ylabel("training makespan", fontsize=7)
@@ -267,7 +272,8 @@ def curves(g: dict, dist: dict, long_g: dict | None = None, imitation: dict | No
         fig.tight_layout()
         fig.savefig(IMG / "rl-ablation.png", dpi=100)
         plt.close(fig)
-    extra = {**(long_g or {}), **{k: v for k, v in (imitation or {}).items() if any(r["curve"] for r in v)}}
+    extra = {**{k + ("long",): v for k, v in (long_g or {}).items()},
+             **{k: v for k, v in (imitation or {}).items() if any(r["curve"] for r in v)}}
     full = ("maskppo", True, "event", "makespan", "full")
     if full in g:
         extra[full] = g[full]
@@ -276,8 +282,8 @@ def curves(g: dict, dist: dict, long_g: dict | None = None, imitation: dict | No
         fig, axes = plt.subplots(1, len(keys), figsize=(4 * len(keys), 3.4), squeeze=False)
         for ax, k in zip(axes[0], keys, strict=True):
             label = {"bc": "cloned", "bc-ppo": "cloned + PPO fine-tuning"}.get(k[5] if len(k) > 5 else "", "")
-            panel(ax, extra[k], f"{ALGO_NAMES[k[0]]}, query={k[2]}, reward={k[3]}, state={k[4]}"
-                                f"{', ' + label if label else ''}, {max(r['timesteps'] for r in extra[k]) // 1000}k")
+            panel(ax, extra[k], f"{ALGO_NAMES[k[0]]}, query={k[2]}, reward={k[3]}\nstate={k[4]}"
+                                f"{', ' + label if label else ''}, {max(r['timesteps'] for r in extra[k]) // 1000}k steps")
         axes[0, 0].legend(fontsize=6)
         fig.tight_layout()
         fig.savefig(IMG / "rl-extra.png", dpi=100)
@@ -286,12 +292,17 @@ def curves(g: dict, dist: dict, long_g: dict | None = None, imitation: dict | No
                   and k[4] == "paper"]
     if paper_keys:
         paper_keys.sort()
-        fig, axes = plt.subplots(1, len(paper_keys), figsize=(3.2 * len(paper_keys), 3.2), squeeze=False)
-        for ax, k in zip(axes[0], paper_keys, strict=True):
+        rows = (len(paper_keys) + 3) // 4
+        fig, axes = plt.subplots(rows, 4, figsize=(14, 3.3 * rows), squeeze=False)
+        for ax in axes.ravel()[len(paper_keys):]:
+            ax.axis("off")
+        for ax, k in zip(axes.ravel(), paper_keys, strict=False):
+            nodist = json.loads((RESULTS / "baselines-nodist.json").read_text())["results"] \
+                if not k[1] and (RESULTS / "baselines-nodist.json").exists() else {}
             panel(ax, g[k], f"{ALGO_NAMES[k[0]]}, eq. {'6' if k[3] == 'expanded' else '5'}, "
-                            f"{'distances' if k[1] else 'no distances'}")
+                            f"{'distances' if k[1] else 'no distances'}", None if k[1] else nodist)
             if not k[1]:
-                ax.set_ylim(0, 400)
+                ax.set_ylim(0, 200)
         axes[0, 0].legend(fontsize=6)
         fig.suptitle("The paper's configuration (every time step, no mask, the paper's state)")
         fig.tight_layout()
