@@ -286,7 +286,7 @@ def solve(model: ir.Model | str | os.PathLike[str], method: str = "cpsat", *, ti
         raise _no_jobs_but_a_scenario(model)
     schedule = solver.solve(model, settings)
     if snapshot is not None and not schedule.snapshot_time:
-        schedule = schedule.model_copy(update={"snapshot_time": snapshot.time})
+        schedule = schedule.model_copy(update={"snapshot_time": snapshot.time})  # type: ignore[attr-defined]
     violations = verify(model, schedule)
     if violations and getattr(solver, "heuristic", False) and all(v.rule == "deadline" for v in violations):
         raise SpdlError([Diagnostic("E601", f"the {method} schedule misses a deadline: {v.message}",
