@@ -155,9 +155,10 @@ def report() -> None:
         if key in g:
             state.append(describe(key, g[key], ect_d, rnd_d).replace("| MaskablePPO |", f"| MaskablePPO | {st} |", 1))
     long_runs = [json.loads(p.read_text()) for p in sorted((RESULTS / "long").glob("*.json"))]
-    longer = HEADER[:]
+    longer = [HEADER[0].replace("| agent |", "| agent | state |"), "|---" + HEADER[1]]
     for key, members in sorted(groups(long_runs).items()):
-        longer.append(describe(key, members, ect_d if key[1] else ect_n, rnd_d if key[1] else rnd_n))
+        row = describe(key, members, ect_d if key[1] else ect_n, rnd_d if key[1] else rnd_n)
+        longer.append(row.replace(f"| {ALGO_NAMES[key[0]]} |", f"| {ALGO_NAMES[key[0]]} | {key[4]} |", 1))
     learned = ["| policy | seeds | mean makespan | 95 % interval (seeds) | per-seed means | vs ect | search time |",
                "|---|---|---|---|---|---|---|"]
     if ect_d:

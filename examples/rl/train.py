@@ -334,6 +334,7 @@ def main() -> None:
     p.add_argument("--envs", type=int, default=2)
     p.add_argument("--vec", choices=("subproc", "dummy"), default="subproc")
     p.add_argument("--projects", default="0..99", help="test projects to evaluate on afterwards")
+    p.add_argument("--out", type=Path, default=RUNS, help="where the run goes (the longer runs: results/long)")
     p = sub.add_parser("evaluate")
     p.add_argument("model", type=Path)
     p.add_argument("--projects", default="0..99")
@@ -351,7 +352,8 @@ def main() -> None:
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if args.command == "train":
         spec = env_spec(args.algo, args.distances, args.query, args.reward, args.state)
-        train(spec, args.steps, args.seed, args.envs, args.vec, args.minutes, evaluate_on=parse_range(args.projects))
+        train(spec, args.steps, args.seed, args.envs, args.vec, args.minutes, out=args.out,
+              evaluate_on=parse_range(args.projects))
     elif args.command == "evaluate":
         evaluate(args.model, parse_range(args.projects))
     elif args.command == "baselines":
