@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from spdl import ir
+from spdl.scheduling.follow import ScheduleOrder
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
 from spdl.scheduling.verify import verify
 from spdl.semantics.simulator import Simulator
@@ -38,51 +39,25 @@ class PlanFollower:
     def __init__(self, sim: Simulator, schedule: Schedule):
         self.sim = sim
         self.schedule = schedule
-        index = {spec.name: spec.index for spec in sim.jobs}
-        self.option: dict[int, int] = {}
-        starts: dict[int, float] = {}
-        sequences: dict[int, list[tuple[float, float, int]]] = {}
-        names = [r.name for r in sim.robots]
-        for entry in schedule.jobs:
-            j = index.get(entry.job)
-            if j is None or sim.assigned[j] is not None:
-                continue
-            spec = sim.jobs[j]
-            for k, o in enumerate(spec.options):
-                plan = spec.plans[o.plan]
-                if plan.name != entry.plan:
-                    continue
-                keys = operation_keys([op.operation for op in plan.operations])
-                if all(entry.robots.get(key) == names[r] for key, r in zip(keys, o.robots, strict=True)):
-                    self.option[j] = k
-                    starts[j] = entry.start
-                    for r in o.robots:
-                        sequences.setdefault(r, []).append((entry.start, entry.end, j))
-                    break
-        self.order = sorted(self.option, key=lambda j: (starts[j], j))
-        self.sequences = {r: [j for _, _, j in sorted(seq)] for r, seq in sequences.items()}
-        self.pointer = dict.fromkeys(self.sequences, 0)
+        self.follow = ScheduleOrder(sim, schedule, skip_assigned=True)
+        self.option = self.follow.option
         #: jobs of the schedule this simulator's jobs could not follow (another model's, or beyond the options)
-        self.unmatched = len(schedule.jobs) - len(self.option)
+        self.unmatched = self.follow.unmatched
 
     def choose(self) -> tuple[int, int] | None:
         """The next job to commit now and its option index, or ``None`` (wait for the next event)."""
         sim = self.sim
         assigned = sim.assigned
-        for r, seq in self.sequences.items():
-            p = self.pointer[r]
-            while p < len(seq) and assigned[seq[p]] is not None:
-                p += 1
-            self.pointer[r] = p
+        follow = self.follow
+        follow.advance(sim)
         visible = set(sim.visible)
         now = sim.now
-        for j in self.order:
+        for j in follow.order:
             if assigned[j] is not None or j not in visible:
                 continue
             k = self.option[j]
             o = sim.jobs[j].options[k]
-            if not all(self.pointer[r] < len(self.sequences[r]) and self.sequences[r][self.pointer[r]] == j
-                       for r in o.robots):
+            if not follow.is_next(j, o.robots):
                 continue
             if not any(sim.free_at[r] <= now for r in o.robots):
                 continue  # lazily: when the first of its robots is free (the others set off when they are)

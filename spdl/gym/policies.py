@@ -19,8 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from spdl.scheduling.follow import ScheduleOrder
 from spdl.scheduling.rules import make_rule
-from spdl.scheduling.schedule import Schedule, operation_keys
+from spdl.scheduling.schedule import Schedule
 
 
 class Policy:
@@ -124,27 +125,8 @@ class ReplayPolicy(Policy):
         env = env.unwrapped
         sim = env.sim
         self.deviations = 0
-        index = {spec.name: spec.index for spec in sim.jobs}
-        self.plan: dict[int, int] = {}  # job index -> option index
-        sequences: dict[int, list[tuple[float, float, int]]] = {}
-        for entry in self.schedule.jobs:
-            j = index.get(entry.job)
-            if j is None:
-                continue
-            spec = sim.jobs[j]
-            for k, o in enumerate(spec.options):
-                plan = spec.plans[o.plan]
-                if plan.name != entry.plan:
-                    continue
-                keys = operation_keys([op.operation for op in plan.operations])
-                if all(entry.robots.get(key) == sim.robots[r].name for key, r in zip(keys, o.robots, strict=True)):
-                    self.plan[j] = k
-                    for r in o.robots:
-                        sequences.setdefault(r, []).append((entry.start, entry.end, j))
-                    break
-        self.sequences = {r: [j for _, _, j in sorted(seq)] for r, seq in sequences.items()}
-        self.order = sorted(self.plan, key=lambda j: next(e.start for e in self.schedule.jobs if index.get(e.job) == j))
-        self.pointer = {r: 0 for r in self.sequences}
+        self.follow = ScheduleOrder(sim, self.schedule)
+        self.plan = self.follow.option  # job index -> option index
         self._env_id = id(sim)
 
     def __call__(self, env) -> int:
@@ -154,18 +136,15 @@ class ReplayPolicy(Policy):
             self.reset(env)
         mask = env._mask
         assigned = sim.assigned
-        for r, seq in self.sequences.items():
-            p = self.pointer[r]
-            while p < len(seq) and assigned[seq[p]] is not None:
-                p += 1
-            self.pointer[r] = p
+        follow = self.follow
+        follow.advance(sim)
         visible = set(sim.visible)
-        for j in self.order:
+        for j in follow.order:
             if assigned[j] is not None or j not in visible:
                 continue
             k = self.plan[j]
             o = sim.jobs[j].options[k]
-            if all(self.pointer[r] < len(self.sequences[r]) and self.sequences[r][self.pointer[r]] == j for r in o.robots):
+            if follow.is_next(j, o.robots):
                 action = env.action_for(j, k)
                 if action is not None and mask[action]:
                     return action
