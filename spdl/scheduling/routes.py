@@ -15,8 +15,10 @@ spatial cluster around a job, strings of consecutive jobs on the routes near it,
 the jobs of a time window, or jobs at random; the robot that finishes last is the
 seed half of the time — and reinsert them one by one at the position and option
 that least raises the makespan (estimated from the decoded times; a small chance
-of skipping a position keeps it from being greedy), then decode and accept by
-simulated annealing. Above :data:`GRANULAR` jobs only positions next to a job's
+of skipping a position keeps it from being greedy); on routes whose cost is their
+travel plus fixed durations (:attr:`Routes.reversible`, the paper's problem) the changed
+routes are then taken to a 2-opt local optimum, a move insertion alone cannot make
+(untangling a route that crosses itself); then decode and accept by simulated annealing. Above :data:`GRANULAR` jobs only positions next to a job's
 nearest neighbours are tried (a sparse candidate list; nothing is all-pairs).
 """
 
@@ -61,8 +63,9 @@ class Routes:
         self.capacity = [r.capacity for r in instance.robots]
         self.none = instance.locations.none
         self.travel = instance.travel
+        self.tables: list[list[list[int]]] | None = None
         if len(instance.locations) <= DENSE_TRAVEL:  # small: the instance's travel as nested lists, for speed
-            tables = [instance.travel_matrix(r).tolist() for r in range(self.nr)]
+            tables = self.tables = [instance.travel_matrix(r).tolist() for r in range(self.nr)]
             self.travel = lambda r, a, b: tables[r][a][b]  # type: ignore[assignment]
         self.continuity = list(instance.continuity)
         self.cont_in: dict[int, list[tuple[int, str]]] = {}
@@ -74,6 +77,9 @@ class Routes:
         self.weights = [j.weight for j in instance.job_objs]
         #: no job waits for another: routes decode one robot at a time
         self.independent = all(not spec.preds and all(len(o.robots) == 1 for o in spec.options) for spec in specs)
+        #: where a robot is after each job (a job without an end place leaves it where the job is)
+        self.after = [s if e == self.none else e for s, e in zip(self.start_loc, self.end_loc, strict=True)]
+        self.reversible = self._reversible(criterion)
         table = instance.locations.table
         coords = [None if (loc := table[s]) is None else loc.coords for s in self.start_loc]
         dims = {len(c) for c in coords if c}
@@ -85,6 +91,49 @@ class Routes:
             k = min(self.n, NEIGHBOURS + 1)
             _, idx = cKDTree(self.coords).query(self.coords, k=k)
             self.neighbours = [[int(x) for x in row if x != j] for j, row in enumerate(np.atleast_2d(idx))]
+
+    def _reversible(self, criterion: str) -> bool:
+        """Whether a route's cost is its robot's free time plus its durations plus its travel alone, with the
+        same travel both ways: then reversing a stretch of a route (2-opt) changes only the two travels at its
+        ends. Holds for independent routes of jobs done in one place, without releases, deadlines or energy
+        budgets, under a makespan or travel objective, with travel tabulated (small models)."""
+        if not self.independent or self.tables is None or criterion not in ("makespan", "travel"):
+            return False
+        if any(self.release) or any(d is not None for d in self.deadline) or any(c is not None for c in self.capacity):
+            return False
+        if any(e not in (self.none, s) for s, e in zip(self.start_loc, self.end_loc, strict=True)):
+            return False
+        return all(np.array_equal(m, np.transpose(m)) for m in map(np.asarray, self.tables))
+
+    def two_opt(self, r: int, seq: list[int]) -> int:
+        """Reverse stretches of robot ``r``'s route (in place) while that shortens its travel (first
+        improvement, to a 2-opt local optimum); the travel saved. Only for :attr:`reversible` routes."""
+        assert self.tables is not None
+        table, after = self.tables[r], self.after
+        origin = self.loc0[r]
+        saved = 0
+        m = len(seq)
+        improved = True
+        while improved:
+            improved = False
+            for i in range(m - 1):
+                a = origin if i == 0 else after[seq[i - 1]]
+                b = after[seq[i]]
+                ab = table[a][b]
+                for k in range(i + 1, m):
+                    c = after[seq[k]]
+                    if k + 1 < m:
+                        d = after[seq[k + 1]]
+                        delta = table[a][c] + table[b][d] - ab - table[c][d]
+                    else:  # the route's end is free: only the stretch's entry changes
+                        delta = table[a][c] - ab
+                    if delta < 0:
+                        seq[i:k + 1] = seq[i:k + 1][::-1]
+                        saved -= delta
+                        improved = True
+                        b = after[seq[i]]
+                        ab = table[a][b]
+        return saved
 
     # ------------------------------------------------------------------ decoding
     def decode(self, choice: list[int], seqs: list[list[int]], present: list[bool] | None = None):
@@ -523,6 +572,10 @@ class Search:
                     continue
             if not all(self._insert(j, new_choice, new_seqs, present, partial) for j in order):
                 continue
+            if R.reversible:  # the routes this step changed, to a 2-opt local optimum
+                for r, seq in enumerate(new_seqs):
+                    if seq != seqs[r]:
+                        R.two_opt(r, seq)
             found = R.cost(new_choice, new_seqs)
             if found is None:
                 continue

@@ -73,3 +73,63 @@ def test_large_models_skip_the_cpsat_model(monkeypatch):
     schedule = cpsat.solve(project, cpsat.Options(time_limit=1.0, workers=1))
     assert verify(project, schedule) == [] and schedule.status == "feasible" and schedule.lower_bound is None
     assert schedule.makespan <= dispatch(project, "ect", commit="early").makespan
+
+
+PLANE = """
+model plane { metric = euclidean; objective = makespan; }
+operation visit;
+robot a { at = (0, 0); speed = 1 m/s; can visit = 1 s; }
+""" + "".join(f"job p{i} {{ at = ({x}, {y}); plan {{ visit }} }}\n"
+              for i, (x, y) in enumerate([(4, 3), (1, 7), (8, 1), (2, 2), (7, 6), (5, 9)]))
+
+
+def _route_travel(routes: Routes, r: int, seq: list[int]) -> int:
+    where, total = routes.loc0[r], 0
+    for j in seq:
+        total += routes.travel(r, where, routes.start_loc[j])
+        where = routes.after[j]
+    return total
+
+
+def test_two_opt_reaches_a_local_optimum_and_never_lengthens_a_route():
+    import itertools
+    import random
+
+    instance = Instance(spdl.loads(PLANE))
+    routes = Routes(instance)
+    assert routes.reversible
+    best = min(_route_travel(routes, 0, list(p)) for p in itertools.permutations(range(routes.n)))
+    rng = random.Random(3)
+    reached_best = 0
+    for _ in range(40):
+        seq = list(range(routes.n))
+        rng.shuffle(seq)
+        before = _route_travel(routes, 0, seq)
+        saved = routes.two_opt(0, seq)
+        after = _route_travel(routes, 0, seq)
+        assert sorted(seq) == list(range(routes.n)) and saved == before - after >= 0
+        for i, k in itertools.combinations(range(len(seq)), 2):  # no reversal shortens it any more
+            assert _route_travel(routes, 0, seq[:i] + seq[i:k + 1][::-1] + seq[k + 1:]) >= after
+        reached_best += after == best
+    assert reached_best > 0  # from some starts 2-opt alone finds the shortest route of these six points
+
+
+def test_two_opt_is_off_where_the_order_of_a_route_changes_more_than_its_travel():
+    released = PLANE.replace("job p0 { at = (4, 3);", "job p0 { at = (4, 3); release = 5 s;")
+    assert not Routes(Instance(spdl.loads(released))).reversible
+    with_precedence = PLANE + "precedence p0 -> p1;\n"
+    assert not Routes(Instance(spdl.loads(with_precedence))).reversible
+    assert not Routes(Instance(spdl.loads(PLANE)), criterion="weighted_completion").reversible
+
+
+def test_the_search_finds_the_shortest_route_of_one_robot():
+    import itertools
+
+    model = spdl.loads(PLANE)
+    instance = Instance(model)
+    routes = Routes(instance)
+    best = min(_route_travel(routes, 0, list(p)) for p in itertools.permutations(range(routes.n)))
+    warm = dispatch(model, "greedy", commit="early", instance=instance)
+    found = improve_routes(model, warm, 0.5, seed=0, instance=instance)
+    assert verify(model, found) == []
+    assert found.makespan == (best + routes.n) * instance.tick  # travel plus six 1 s visits
