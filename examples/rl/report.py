@@ -37,6 +37,10 @@ ALGO_NAMES = {"ppo": "PPO", "maskppo": "MaskablePPO", "a2c": "A2C", "ddpg": "DDP
               "rule": "learned rule (CEM)"}
 
 
+#: results that are not training runs (no curve, no env steps): the rollout planner and the policy distilled from it
+PLANNERS = ("rollout", "distilled")
+
+
 def interval(values) -> tuple[float, float]:
     """Mean and half-width of the 95 % Student-t interval (0 for one value)."""
     from scipy import stats
@@ -99,6 +103,13 @@ def groups(runs: list[dict]) -> dict[tuple, list[dict]]:
     return out
 
 
+def groups_by(runs: list[dict], key) -> dict[tuple, list[dict]]:
+    out: dict[tuple, list[dict]] = defaultdict(list)
+    for r in runs:
+        out[key(r)].append(r)
+    return out
+
+
 def describe(key: tuple, members: list[dict], ect: float | None, rnd: float | None) -> str:
     algo, distances, query, reward, state = key[:5]
     means = [np.mean(finished(r["test_makespans"])) if finished(r["test_makespans"]) else np.nan for r in members]
@@ -125,6 +136,8 @@ HEADER = ["| agent | mask | query | reward | distances | seeds | steps | min/run
 
 def report() -> None:
     runs = load_runs()
+    planners = [r for r in runs if r["spec"]["algo"] in PLANNERS]
+    runs = [r for r in runs if r["spec"]["algo"] not in PLANNERS]
     g = groups([r for r in runs if r["spec"]["algo"] != "rule" and not r["spec"].get("variant")])
     imitation = groups([r for r in runs if r["spec"].get("variant")])
     dist_lines, dist = baseline_table("dist")
@@ -189,6 +202,41 @@ def report() -> None:
                        f"{f'± {h:.1f}' if len(means) > 1 else '(1 seed)'} | {', '.join(f'{v:.1f}' for v in means)} | "
                        f"{100 * (m - ect_d) / ect_d:+.1f} % | {np.mean([r['seconds'] for r in members]) / 60:.1f} min |"
                        if ect_d else "")
+    commands = []
+    for key, members in sorted(groups_by(planners, lambda r: (r["spec"]["algo"],) + tuple(
+            json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score"))).items()):
+        if not ect_d:
+            break
+        members.sort(key=lambda r: r["seed"])
+        means = [float(np.mean(r["test_makespans"])) for r in members]
+        m, h = interval(means)
+        seeds = ",".join(str(r["seed"]) for r in members)
+        value = f"± {h:.1f}" if len(means) > 1 else "(1 seed)"
+        if key[0] == "rollout":
+            sp = members[0]["spec"]
+            what = (f"rollout planner, not learned (ECT base, {sp['samples']} sampled futures, horizon "
+                    f"{'all' if sp['horizon'] is None else sp['horizon']} jobs, score: mean robot free time; online)")
+            took = f"none ({np.mean([r['seconds'] for r in members]) / 60:.1f} min per 100 test projects)"
+            commands.append(f"* {what.split(' (')[0]}: `python examples/rl/rollout.py evaluate --samples {sp['samples']} "
+                            f"--horizon {-1 if sp['horizon'] is None else sp['horizon']} --score {sp['score']} --seed S "
+                            f"--out examples/rl/results/runs/{members[0]['name'].rsplit('-s', 1)[0]}-sS.json` "
+                            f"(S = {seeds}); re-evaluate: `python examples/rl/train.py evaluate "
+                            f"examples/rl/results/runs/{members[0]['name']}.json --projects 0..99`")
+        else:
+            r0 = members[0]
+            t = r0["teacher"]
+            what = (f"learned: linear scorer over actions distilled from the rollout planner ({len(r0['features'])} "
+                    f"features; DAgger, {r0['iterations']} rounds x {r0['projects_per_round']} training projects, "
+                    f"teacher {t['samples']} samples, horizon {t['horizon']})")
+            took = f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min"
+            commands.append(f"* distilled scorer: `python examples/rl/distill.py --seed S --iterations {r0['iterations']} "
+                            f"--projects {r0['projects_per_round']} --l2 {r0['l2']:g}` (S = {seeds}); re-evaluate: "
+                            f"`python examples/rl/train.py evaluate examples/rl/results/runs/{r0['name']}.json "
+                            f"--projects 0..99`")
+        learned.append(f"| {what} | {seeds} | {m:.1f} | {value} | {', '.join(f'{v:.1f}' for v in means)} | "
+                       f"{100 * (m - ect_d) / ect_d:+.1f} % | {took} |")
+    if commands:
+        learned += ["", "Commands for the rows below the CEM rule's:", ""] + commands
     trained = [r for r in runs + long_runs if r["spec"]["algo"] != "rule"]
     budget = [f"* {len(trained)} training runs ({sum(1 for r in trained if not r['spec'].get('variant'))} from scratch), "
               f"{sum(r['timesteps'] for r in trained) / 1e6:.2f} M env steps in all, "

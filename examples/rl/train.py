@@ -218,6 +218,15 @@ def evaluate(path: Path, projects: list[int]) -> list[float | None]:
     spec = meta["spec"]
     if spec["algo"] == "rule":
         makespans = evaluate_rule(meta["weights"], projects)
+    elif spec["algo"] == "distilled":
+        from distill import evaluate_scorer
+
+        makespans = evaluate_scorer(meta["weights"], projects)
+    elif spec["algo"] == "rollout":
+        from rollout import evaluate as evaluate_rollout
+        from rollout import make_rollout
+
+        makespans = evaluate_rollout(make_rollout(spec, meta["seed"]), projects, verbose=False)
     else:
         model = load_learner(path.with_suffix(".zip"), spec["algo"])
         makespans = evaluate_model(model, spec, projects)
