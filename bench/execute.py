@@ -6,7 +6,8 @@
   inside) with 1 worker (in process), 2 local worker processes, and Ray with 2 workers (if installed),
   and the speed-ups over 1 worker; the results are checked to be identical across executors;
 * the replanning overhead: ``replan`` episodes, wall seconds per replan (snapshot, warm start, CP-SAT
-  within its deterministic budget, left-justification) and per episode against ``replay``.
+  within its deterministic budget, left-justification) and per episode against ``replay``; the same
+  ``replan`` episodes on 2 local workers (episodes of seconds each, planning inside) and that speed-up.
 """
 
 from __future__ import annotations
@@ -64,6 +65,16 @@ def main() -> None:
     started = time.perf_counter()
     replay, replan = execute(model, ["replay", "replan"], args.replan_episodes, 0, options=options, plans=plans)
     wall = time.perf_counter() - started
+    # episodes that plan inside (seconds each): where a second worker matters most
+    (replan2,) = execute(model, ["replan"], args.replan_episodes, 0, options=options, workers=2, plans=plans)
+    same = [(e.index, e.makespan) for e in replan.episodes] == [(e.index, e.makespan) for e in replan2.episodes]
+    for label, result, identical in (("1 worker", replan, True), ("2 local workers", replan2, same)):
+        rows.append({"policy": "replan", "executor": label, "episodes": args.replan_episodes,
+                     "seconds": result.seconds, "episodes_per_second": args.replan_episodes / result.seconds,
+                     "identical": identical, "mean": result.summary()["mean"],
+                     "speedup": replan.seconds / result.seconds})
+        print(f"replan  {label:16s} {args.replan_episodes / result.seconds:8.2f} episodes/s  ({result.seconds:.1f} s, "
+              f"identical {identical}, speed-up {replan.seconds / result.seconds:.2f})")
     s_replay, s_replan = replay.summary(), replan.summary()
     overhead = {
         "episodes": args.replan_episodes, "replan_time": args.replan_time, "threshold": args.threshold,

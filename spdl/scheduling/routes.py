@@ -79,6 +79,9 @@ class Routes:
         self.independent = all(not spec.preds and all(len(o.robots) == 1 for o in spec.options) for spec in specs)
         #: where a robot is after each job (a job without an end place leaves it where the job is)
         self.after = [s if e == self.none else e for s, e in zip(self.start_loc, self.end_loc, strict=True)]
+        #: a route's finish is its robot's free time plus its jobs' durations and travels: nothing waits
+        self.additive = (self.independent and self.tables is not None and not any(self.release)
+                         and not self.continuity)
         self.reversible = self._reversible(criterion)
         table = instance.locations.table
         coords = [None if (loc := table[s]) is None else loc.coords for s in self.start_loc]
@@ -97,9 +100,9 @@ class Routes:
         same travel both ways: then reversing a stretch of a route (2-opt) changes only the two travels at its
         ends. Holds for independent routes of jobs done in one place, without releases, deadlines or energy
         budgets, under a makespan or travel objective, with travel tabulated (small models)."""
-        if not self.independent or self.tables is None or criterion not in ("makespan", "travel"):
+        if not self.additive or criterion not in ("makespan", "travel"):
             return False
-        if any(self.release) or any(d is not None for d in self.deadline) or any(c is not None for c in self.capacity):
+        if any(d is not None for d in self.deadline) or any(c is not None for c in self.capacity):
             return False
         if any(e not in (self.none, s) for s, e in zip(self.start_loc, self.end_loc, strict=True)):
             return False
@@ -336,7 +339,9 @@ class Search:
     T_START, T_END, K_MAX = 0.5, 0.02, 30
     #: above this many jobs the times are decoded once per step and patched after each insertion
     PATCH_ABOVE = GRANULAR
-    #: steps without a new best after which the walk restarts from the best (0: never)
+    #: steps without a new best after which the walk restarts from the best (0: never); not where routes
+    #: are 2-opted: there the walk does better without (paper projects, 10 seeds, 20k steps, two search
+    #: seeds: 109.9 against 110.9)
     RESTART = 100
 
     def _scalar(self, cost) -> float:
@@ -481,6 +486,48 @@ class Search:
                 finish[r] = max(finish[r], est)
         return True
 
+    def _insert_additive(self, j: int, choice, seqs, present, finish: list) -> None:
+        """:meth:`_insert` where routes are :attr:`Routes.additive`: inserting ``j`` between two jobs adds
+        exactly its duration and the change of travel to its robot's finish (no release to wait for), so
+        every position's cost is exact without decoding; ``finish`` is updated in place."""
+        R, rng = self.R, self.rng
+        assert R.tables is not None
+        after, sloc = R.after, R.start_loc
+        here, out = sloc[j], R.after[j]
+        makespan = max(finish)
+        best = None
+        for k, o in enumerate(R.options[j]):
+            (r,) = o.robots
+            table, seq = R.tables[r], seqs[r]
+            prev = R.loc0[r]
+            into, fin = table[prev], finish[r]
+            best_r = None
+            for p in range(len(seq) + 1):
+                if p < len(seq):
+                    nxt = sloc[seq[p]]
+                    push = into[here] + table[out][nxt] - into[nxt] + o.duration
+                else:
+                    push = into[here] + o.duration
+                if not (p and rng.random() < 0.01):
+                    est = fin + push
+                    key = (est if est > makespan else makespan, push)
+                    if best_r is None or key < best_r[0]:
+                        best_r = (key, p)
+                if p < len(seq):
+                    prev = after[seq[p]]
+                    into = table[prev]
+            if best_r is None:
+                continue
+            key2 = (best_r[0][0], best_r[0][1], rng.random())
+            if best is None or key2 < best[0]:
+                best = (key2, k, r, best_r[1])
+        assert best is not None  # position 0 is never skipped
+        (_, push, _), k, r, p = best
+        choice[j] = k
+        seqs[r].insert(p, j)
+        present[j] = True
+        finish[r] += push
+
     def _window(self, j, seq, present) -> tuple[int, int]:
         """Positions on this route after its predecessors and before its successors on it."""
         R = self.R
@@ -566,12 +613,17 @@ class Search:
             else:
                 order.sort(key=lambda j: times[0][j])
             partial = None
-            if R.n > self.PATCH_ABOVE:  # one decode per step, then patched: decoding is linear in the jobs
-                partial = R.decode(new_choice, new_seqs, present)
-                if partial is None:
+            if R.additive:  # exact insertion costs from each route's finish, no decoding
+                finish = R.decode(new_choice, new_seqs, present)[2]
+                for j in order:
+                    self._insert_additive(j, new_choice, new_seqs, present, finish)
+            else:
+                if R.n > self.PATCH_ABOVE:  # one decode per step, then patched: decoding is linear in the jobs
+                    partial = R.decode(new_choice, new_seqs, present)
+                    if partial is None:
+                        continue
+                if not all(self._insert(j, new_choice, new_seqs, present, partial) for j in order):
                     continue
-            if not all(self._insert(j, new_choice, new_seqs, present, partial) for j in order):
-                continue
             if R.reversible:  # the routes this step changed, to a 2-opt local optimum
                 for r, seq in enumerate(new_seqs):
                     if seq != seqs[r]:
@@ -591,7 +643,7 @@ class Search:
                     if report is not None and improved and cost[0] == 0:
                         report(time.perf_counter() - started, cost[1])
             since_best += 1
-            if self.RESTART and since_best >= self.RESTART:  # back to the best, a fresh walk from there
+            if self.RESTART and not R.reversible and since_best >= self.RESTART:  # back to the best, a fresh walk from there
                 choice, seqs, cost = list(self.best[0]), [list(x) for x in self.best[1]], self.best[2]
                 times = R.decode(choice, seqs)
                 since_best = 0
