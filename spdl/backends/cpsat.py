@@ -165,7 +165,7 @@ def compile_model(model: ir.Model, options: Options | None = None, explain: bool
     builder.objectives()
     c = builder.c
     if warm is not None:
-        _hint(c, warm)
+        hint(c, warm)
     return c
 
 
@@ -420,7 +420,8 @@ def _refuse_placeless_jobs_between_travel(model: ir.Model, instance: Instance) -
                          help="give the job a place (`at = ...`), or use `--method ect`")
 
 
-def _hint(c: Compiled, warm: Schedule) -> None:
+def hint(c: Compiled, warm: Schedule) -> None:
+    """Hint every variable of ``c`` with the schedule ``warm`` (its plans, robots, times, sequences)."""
     cp, timing = c.cp, c.timing
     by_job = warm.by_job()
     assigned_robots: dict[str, list[tuple[int, str]]] = {}
@@ -599,7 +600,7 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
                 best = min(candidates, key=lambda x: objective_value(model, x, criteria[0], instance))
                 c.cp.add(c.objectives[criteria[0]] <= _stage_value(c, best, criteria[0], instance))
                 c.cp.clear_hints()
-                _hint(c, best)
+                hint(c, best)
                 status = cp_model.FEASIBLE if status != cp_model.OPTIMAL else status
     elif not routing and warm_ok and criteria[0] == "makespan":
         # no circuits (a job shop): the warm start's makespan is the horizon, but its hint slows the proof
@@ -611,7 +612,7 @@ def solve(model: ir.Model, options: Options | None = None) -> Schedule:
         routed = improve_routes(model, c.warm, seconds, options.seed, instance=instance, criterion=criteria[0],  # type: ignore[arg-type]
                                 report=lambda _s, v: tracker.solution(v * instance.tick))
         c.cp.clear_hints()
-        _hint(c, routed)
+        hint(c, routed)
     for stage in range(first, len(criteria)):
         criterion = criteria[stage]
         expr = c.objectives[criterion]

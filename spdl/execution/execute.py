@@ -126,9 +126,17 @@ class Context:
     plan_status: str | None = None
 
 
+#: steps of the routes search before CP-SAT in the initial plan, per deterministic second of ``plan_time``
+#: (about a wall second on the truss; the search is what makes ``spdl solve``'s schedules good on models
+#: with travel, and counted in steps it is reproducible)
+ROUTE_STEPS_PER_PLAN_SECOND = 400
+
+
 def initial_plan(model: ir.Model, options: ExecuteOptions) -> tuple[Schedule, str, float]:
-    """The offline CP-SAT plan on ``options.duration``, left-justified: ``(schedule, status, seconds)``."""
-    planned = plan(model, options.duration, options.plan_time, options.plan_seed)
+    """The offline plan on ``options.duration`` (routes search, then CP-SAT), left-justified:
+    ``(schedule, status, seconds)``."""
+    steps = int(ROUTE_STEPS_PER_PLAN_SECOND * options.plan_time)
+    planned = plan(model, options.duration, options.plan_time, options.plan_seed, route_steps=steps)
     justified = left_justify(model, planned.schedule, options.duration)
     return justified.schedule, planned.status, planned.seconds
 

@@ -11,9 +11,10 @@ solves that give the same answer on every machine.
   start and end in ticks (a CP-SAT schedule may leave slack; executed, it would end "early" and look
   like a deviation), and a :class:`Schedule` that verifies (the warm start of the next replan).
 * :func:`plan` — CP-SAT on one criterion (the makespan) with one worker and a *deterministic* time
-  limit (``max_deterministic_time``), warm-started from a hint: the same model, hint and seed give
-  the same schedule whatever the machine's load, so results do not depend on the executor. Wall
-  time is capped as a safeguard (at ``WALL_FACTOR`` times the budget plus a second).
+  limit (``max_deterministic_time``), warm-started from a hint (for the initial plan, first improved by
+  a step-counted routes search): the same model, hint and seed give the same schedule whatever the
+  machine's load, so results do not depend on the executor. Wall time is capped as a safeguard (at
+  ``WALL_FACTOR`` times the budget plus a second).
 """
 
 from __future__ import annotations
@@ -115,22 +116,35 @@ class Planned:
 
 
 def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: int = 0,
-         hint: Schedule | None = None) -> Planned:
+         hint: Schedule | None = None, route_steps: int = 0) -> Planned:
     """A makespan-minimal schedule of ``model`` (CP-SAT, deterministic: see the module docstring),
-    from ``hint`` when it verifies, else from the ECT list schedule; never worse than the warm start."""
+    from ``hint`` when it verifies, else from the ECT list schedule; never worse than the warm start.
+
+    ``route_steps``: first improve the warm start with that many steps of the routes search (as
+    ``spdl solve`` does beside CP-SAT, but counted in steps, so reproducible), then hint CP-SAT with it."""
     from ortools.sat.python import cp_model
 
     from spdl.backends import cpsat
+    from spdl.scheduling.routes import improve_routes
+    from spdl.semantics.instance import Instance
 
     started = time.perf_counter()
     options = cpsat.Options(time_limit=WALL_FACTOR * budget + 1.0, workers=1, seed=seed, duration=statistic,
                             objective=["makespan"], improve_seconds=0.0, hint=hint)
-    compiled = cpsat.compile_model(model, options)
+    instance = Instance(model, statistic)
+    compiled = cpsat.compile_model(model, options, instance=instance)
     warm = compiled.warm if compiled.warm is not None and not verify(model, compiled.warm) else None
     if not compiled.jobs:
         empty = Schedule(status="optimal", objective=0.0, makespan=0.0, tick=compiled.timing.tick, method="cpsat",
                          duration=statistic, time=0.0)
         return Planned(empty, time.perf_counter() - started, "optimal")
+    if route_steps > 0 and warm is not None:
+        routed = improve_routes(model, warm, WALL_FACTOR * budget + 1.0, seed, instance=instance,
+                                steps=route_steps)
+        if routed is not warm and not verify(model, routed):
+            warm = routed.model_copy(update={"method": "cpsat"})
+            compiled.cp.clear_hints()
+            cpsat.hint(compiled, warm)
     assert compiled.makespan is not None  # (a compiled model has its makespan variable)
     compiled.cp.minimize(compiled.makespan)
     solver = cp_model.CpSolver()

@@ -582,7 +582,10 @@ class Search:
 
     # ------------------------------------------------------------------ the loop
     def run(self, seconds: float, report: Callable[[float, float], None] | None = None,
-            should_stop: Callable[[], bool] | None = None) -> tuple[list[int], list[list[int]], tuple]:
+            should_stop: Callable[[], bool] | None = None,
+            steps: int | None = None) -> tuple[list[int], list[list[int]], tuple]:
+        """Search for ``seconds``, or for ``steps`` steps (then the cooling follows the step count, so the
+        same seed gives the same result on any machine; ``seconds`` is only a safeguard)."""
         R, rng = self.R, self.rng
         started = time.perf_counter()
         choice, seqs, cost = self.cur
@@ -596,8 +599,13 @@ class Search:
             elapsed = time.perf_counter() - started
             if elapsed >= seconds or (should_stop is not None and self.steps % 16 == 0 and should_stop()):
                 break
+            if steps is not None and self.steps >= steps:
+                break
             self.steps += 1
-            fraction = elapsed / seconds if seconds > 0 else 1.0
+            if steps is not None:
+                fraction = self.steps / steps
+            else:
+                fraction = elapsed / seconds if seconds > 0 else 1.0
             temperature = t_start * (t_end / t_start) ** fraction
             k = rng.randint(2, k_max)
             removed = set(self._ruin(seqs, times, k))
@@ -654,8 +662,9 @@ class Search:
 def improve_routes(model: ir.Model, schedule: Schedule, seconds: float, seed: int = 0,
                    instance: Instance | None = None, criterion: str = "makespan",
                    report: Callable[[float, float], None] | None = None,
-                   should_stop: Callable[[], bool] | None = None) -> Schedule:
-    """A schedule at least as good as ``schedule`` (valid in, valid out) after ``seconds`` of ruin and recreate."""
+                   should_stop: Callable[[], bool] | None = None, steps: int | None = None) -> Schedule:
+    """A schedule at least as good as ``schedule`` (valid in, valid out) after ``seconds`` of ruin and recreate
+    (or ``steps`` steps: reproducible, :meth:`Search.run`)."""
     instance = instance or Instance(model, schedule.duration, tick=schedule.tick)
     routes = Routes(instance, criterion)
     if routes.n < 2:
@@ -666,7 +675,7 @@ def improve_routes(model: ir.Model, schedule: Schedule, seconds: float, seed: in
     except ValueError:
         return schedule
     initial = search.best[2]
-    best_choice, best_seqs, best_cost = search.run(seconds, report, should_stop)
+    best_choice, best_seqs, best_cost = search.run(seconds, report, should_stop, steps)
     if best_cost >= initial or best_cost[0] > 0:
         return schedule
     return routes.to_schedule(best_choice, best_seqs, (schedule.method or "heuristic") + "+routes")

@@ -204,3 +204,23 @@ def test_robust_plans_on_a_percentile():
     assert replay.plan_makespan >= execute(model, ["replay"], 1, 2, options=FAST)[0].plan_makespan
     records = [r for e in replan.episodes for r in e.trace]
     assert records and all(r.schedule.duration == "p90" and verify(r.model, r.schedule) == [] for r in records)
+
+
+ROUTED = """
+model routed { metric = manhattan; objective = makespan; }
+operation visit;
+robot a { at = (0, 0); speed = 1 m/s; can visit = 1 s; }
+robot b { at = (9, 9); speed = 1 m/s; can visit = 2 s; }
+""" + "".join(f"job v{i} {{ at = ({(i * 7) % 10}, {(i * 3) % 10}); plan {{ visit }} }}\n" for i in range(24))
+
+
+def test_the_initial_plan_is_reproducible_and_no_worse_for_its_routes_search():
+    from spdl.execution.plan import plan
+
+    model = spdl.loads(ROUTED)
+    without = plan(model, budget=0.2, route_steps=0)
+    first = plan(model, budget=0.2, route_steps=300)
+    again = plan(model, budget=0.2, route_steps=300)
+    assert verify(model, first.schedule) == []
+    assert first.schedule.jobs == again.schedule.jobs  # counted in steps: the same plan on any machine
+    assert first.schedule.makespan <= without.schedule.makespan

@@ -133,3 +133,18 @@ def test_the_search_finds_the_shortest_route_of_one_robot():
     found = improve_routes(model, warm, 0.5, seed=0, instance=instance)
     assert verify(model, found) == []
     assert found.makespan == (best + routes.n) * instance.tick  # travel plus six 1 s visits
+
+
+def test_a_search_counted_in_steps_is_reproducible():
+    model = spdl.loads(LINE.replace("at = (10, 0)", "at = (5, 3)"))
+    instance = Instance(model)
+    warm = dispatch(model, "greedy", commit="early", instance=instance)
+    runs = [improve_routes(model, warm, 30.0, seed=4, instance=instance, steps=150) for _ in range(2)]
+    assert runs[0].jobs == runs[1].jobs and verify(model, runs[0]) == []
+    routes = Routes(instance)
+    choice, seqs = routes.from_schedule(warm)
+    from spdl.scheduling.routes import Search
+
+    search = Search(routes, choice, seqs, seed=4)
+    search.run(30.0, steps=150)
+    assert search.steps == 150
