@@ -182,7 +182,8 @@ def add_commands(command) -> None:
     p.add_argument("--replan-time", type=positive_arg, default=0.5, metavar="S",
                    help="CP-SAT budget per replan, in deterministic seconds (about seconds of one core; default 0.5)")
     p.add_argument("--plan-time", type=positive_arg, default=5.0, metavar="S",
-                   help="CP-SAT budget for the initial plan, in deterministic seconds (default 5)")
+                   help="budget for the initial plan, in deterministic seconds: CP-SAT's, and 400 steps of the "
+                        "routes search per second before it (default 5)")
     p.add_argument("--max-replans", type=count_arg, default=1000, metavar="N", help="replans per episode at most")
     p.add_argument("--commit", choices=("idle", "early"), default="idle",
                    help="when the dispatching rules (ect, greedy, random) may commit robots (default idle)")
