@@ -100,7 +100,7 @@ class Routes:
         same travel both ways: then reversing a stretch of a route (2-opt) changes only the two travels at its
         ends. Holds for independent routes of jobs done in one place, without releases, deadlines or energy
         budgets, under a makespan or travel objective, with travel tabulated (small models)."""
-        if not self.additive or criterion not in ("makespan", "travel"):
+        if not self.additive or self.tables is None or criterion not in ("makespan", "travel"):
             return False
         if any(d is not None for d in self.deadline) or any(c is not None for c in self.capacity):
             return False
@@ -602,10 +602,8 @@ class Search:
             if steps is not None and self.steps >= steps:
                 break
             self.steps += 1
-            if steps is not None:
-                fraction = self.steps / steps
-            else:
-                fraction = elapsed / seconds if seconds > 0 else 1.0
+            budget_used = (self.steps / steps) if steps is not None else (elapsed / seconds if seconds > 0 else 1.0)
+            fraction = min(1.0, budget_used)
             temperature = t_start * (t_end / t_start) ** fraction
             k = rng.randint(2, k_max)
             removed = set(self._ruin(seqs, times, k))
