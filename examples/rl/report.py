@@ -204,7 +204,7 @@ def report() -> None:
                        if ect_d else "")
     commands = []
     for key, members in sorted(groups_by(planners, lambda r: (r["spec"]["algo"],) + tuple(
-            json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score"))).items()):
+            json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score"))).items(), reverse=True):
         if not ect_d:
             break
         members.sort(key=lambda r: r["seed"])
@@ -226,11 +226,14 @@ def report() -> None:
             r0 = members[0]
             t = r0["teacher"]
             what = (f"learned: linear scorer over actions distilled from the rollout planner ({len(r0['features'])} "
-                    f"features; DAgger, {r0['iterations']} rounds x {r0['projects_per_round']} training projects, "
+                    f"features; " + (f"DAgger, {r0['iterations']} rounds x {r0['projects_per_round']} training projects"
+                                     if r0["iterations"] > 1 else
+                                     f"the teacher's trajectories on {r0['projects_per_round']} training projects") +
+                    f" ({r0['history'][-1]['decisions']} decisions), "
                     f"teacher {t['samples']} samples, horizon {t['horizon']})")
             took = f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min"
             commands.append(f"* distilled scorer: `python examples/rl/distill.py --seed S --iterations {r0['iterations']} "
-                            f"--projects {r0['projects_per_round']} --l2 {r0['l2']:g}` (S = {seeds}); re-evaluate: "
+                            f"--projects {r0['projects_per_round']} --validation {r0['validation_projects']} --l2 {r0['l2']:g}` (S = {seeds}); re-evaluate: "
                             f"`python examples/rl/train.py evaluate examples/rl/results/runs/{r0['name']}.json "
                             f"--projects 0..99`")
         learned.append(f"| {what} | {seeds} | {m:.1f} | {value} | {', '.join(f'{v:.1f}' for v in means)} | "
@@ -250,7 +253,14 @@ def report() -> None:
               f"{min(r['steps_per_second'] for r in trained if 'steps_per_second' in r):.0f}–"
               f"{max(r['steps_per_second'] for r in trained if 'steps_per_second' in r):.0f} env steps/s per run "
               f"(learner included);" if any("steps_per_second" in r for r in trained) else "",
-              f"* {len(rules)} CEM rule searches, {sum(r['seconds'] for r in rules) / 60:.0f} min in all."]
+              f"* {len(rules)} CEM rule searches, {sum(r['seconds'] for r in rules) / 60:.0f} min in all" +
+              ("." if not planners else
+               f"; {sum(1 for r in planners if r['spec']['algo'] == 'rollout')} rollout-planner evaluations "
+               f"(100 test projects each), {sum(r['seconds'] for r in planners if r['spec']['algo'] == 'rollout') / 60:.0f}"
+               f" min in all; {sum(1 for r in planners if r['spec']['algo'] == 'distilled')} distillations (teacher "
+               f"labels, fits, validation; test evaluation not included), "
+               f"{sum(r['seconds'] for r in planners if r['spec']['algo'] == 'distilled') / 60:.0f} min in all "
+               f"(one process at a time, `nice -n 19`, on a machine busy with another engineer's benchmarks).")]
     blocks = {"budget": budget, "baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
               "learned": learned, "state": state, "long": longer}
     text = DOC.read_text(encoding="utf-8")
