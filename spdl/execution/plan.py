@@ -118,7 +118,9 @@ class Planned:
 def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: int = 0,
          hint: Schedule | None = None, route_steps: int = 0) -> Planned:
     """A makespan-minimal schedule of ``model`` (CP-SAT, deterministic: see the module docstring),
-    from ``hint`` when it verifies, else from the ECT list schedule; never worse than the warm start.
+    from ``hint`` when it verifies, else from the ECT list schedule; never worse than the warm start, and
+    the warm start itself unless CP-SAT is strictly better (a replan keeps the current plan on a tie:
+    another order of the same planned makespan is churn, and measured on the truss it was less robust).
 
     ``route_steps``: first improve the warm start with that many steps of the routes search (as
     ``spdl solve`` does beside CP-SAT, but counted in steps, so reproducible), then hint CP-SAT with it."""
@@ -156,9 +158,11 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
     code = solver.solve(compiled.cp)
     if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):
         schedule = _read(compiled, solver, statistic)
-        if warm is None or schedule.makespan <= warm.makespan:  # type: ignore[operator]
-            status = "optimal" if code == cp_model.OPTIMAL else "feasible"
+        status = "optimal" if code == cp_model.OPTIMAL else "feasible"
+        if warm is None or schedule.makespan < warm.makespan:  # type: ignore[operator]
             return Planned(schedule, time.perf_counter() - started, status)
+        if code == cp_model.OPTIMAL and schedule.makespan == warm.makespan:  # the warm start is optimal
+            return Planned(warm.model_copy(update={"method": "cpsat"}), time.perf_counter() - started, status)
     if warm is None:
         from spdl.diagnostics import Diagnostic, SpdlError
 
