@@ -2,10 +2,14 @@
 
 At every decision of the env (event queries, the 3-job window, robots committed when
 idle) ``RolloutPolicy`` scores each valid action — every assignment of a visible job
-to an idle robot, and ``wait`` when it is valid — by simulating the rest of the
-project with a base policy (``ect``, or a learned rule) on ``samples`` *sampled*
-futures, and takes the action of the lowest mean makespan (ties: the base policy's
-own action). What it uses is what an online policy may know:
+to an idle robot, and ``wait`` when it is valid — by simulating the project on from
+there with a base policy (``ect``) on ``samples`` *sampled* futures, and takes the
+action of the lowest mean score (ties: the base policy's own action). ``horizon``: how
+many unseen jobs a rollout plays (None: all); ``score``: ``"makespan"`` (the rollout's
+end) or ``"sum"`` (the robots' mean free time when the rollout has assigned every job it
+plays; with a short horizon far less noisy than the makespan — docs/experiments.md).
+The committed runs: 64 samples, horizon 3, ``"sum"``. What it uses is what an online
+policy may know:
 
 * the visible queue (types, cells) and the robots (where they are, when each busy
   one will be free — its projected end, which equals the actual end here because the
@@ -27,7 +31,8 @@ robots' speeds, rounded up): it reproduces the env's ECT schedules exactly on th
 test projects (checked by ``python examples/rl/rollout.py check`` and a test). It is a
 planner's internal model; the decisions are carried out in the env.
 
-    python examples/rl/rollout.py evaluate --samples 8 --projects 0..99
+    python examples/rl/rollout.py check
+    python examples/rl/rollout.py evaluate --samples 64 --horizon 3 --score sum --seed 0 --out results/runs/NAME.json
 """
 
 from __future__ import annotations

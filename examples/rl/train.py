@@ -382,7 +382,8 @@ def main() -> None:
 
 def run_all(steps: int) -> None:
     """The runs of docs/experiments.md in sequence: baselines, the paper's configuration, the ablation
-    (3 seeds), the state comparison, the learned rule (3 seeds) and its clone, the report."""
+    (3 seeds), the state comparison, the learned rule (3 seeds) and its clone, the rollout planner and the
+    scorer distilled from it (3 seeds each), the report."""
     import subprocess
 
     for distances in (True, False):
@@ -403,6 +404,12 @@ def run_all(steps: int) -> None:
                         "--projects", "24"], check=True)
     teacher = min(RUNS.glob("rule-dist-event-cem-f11-s*.json"), key=lambda p: json.loads(p.read_text())["validation"])
     subprocess.run([sys.executable, str(here / "imitate.py"), "--teacher", str(teacher), "--seed", "0"], check=True)
+    for seed in range(3):
+        subprocess.run([sys.executable, str(here / "rollout.py"), "evaluate", "--samples", "64", "--horizon", "3",
+                        "--score", "sum", "--seed", str(seed), "--out", str(RUNS / f"rollout-ect-n64-h3-s{seed}.json")],
+                       check=True)
+        subprocess.run([sys.executable, str(here / "distill.py"), "--seed", str(seed), "--iterations", "1",
+                        "--projects", "40", "--validation", "24"], check=True)
     from report import report
 
     report()
