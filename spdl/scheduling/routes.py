@@ -79,9 +79,11 @@ class Routes:
         self.independent = all(not spec.preds and all(len(o.robots) == 1 for o in spec.options) for spec in specs)
         #: where a robot is after each job (a job without an end place leaves it where the job is)
         self.after = [s if e == self.none else e for s, e in zip(self.start_loc, self.end_loc, strict=True)]
-        #: a route's finish is its robot's free time plus its jobs' durations and travels: nothing waits
+        #: a route's finish is its robot's free time plus its jobs' durations and the travels between the
+        #: places in :attr:`after`: nothing waits, and every job has a place (a placeless job leaves its
+        #: robot where it was, which :attr:`after` cannot say)
         self.additive = (self.independent and self.tables is not None and not any(self.release)
-                         and not self.continuity)
+                         and not self.continuity and self.none not in self.start_loc)
         self.reversible = self._reversible(criterion)
         table = instance.locations.table
         coords = [None if (loc := table[s]) is None else loc.coords for s in self.start_loc]
@@ -402,8 +404,7 @@ class Search:
                 return False
         start, end, finish = decoded
         makespan = max(finish) if finish else 0
-        travel, none = R.travel, R.none
-        sloc, eloc = R.start_loc[j], R.end_loc[j]
+        travel, sloc = R.travel, R.start_loc[j]
         ready = R.release[j]
         for p in R.preds[j]:
             if present[p] and end[p] > ready:
@@ -445,15 +446,13 @@ class Search:
                         continue
                     prev = seq[p - 1] if p else -1
                     if prev >= 0:
-                        here = R.end_loc[prev] if R.end_loc[prev] != none else R.start_loc[prev]
-                        s = max(ready, end[prev] + travel(r, here, sloc))
+                        s = max(ready, end[prev] + travel(r, R.after[prev], sloc))
                     else:
                         s = max(ready, R.free0[r] + travel(r, R.loc0[r], sloc))
                     e = s + o.duration
                     if p < len(seq):
                         nx = seq[p]
-                        after = eloc if eloc != none else sloc
-                        push = max(0, e + travel(r, after, R.start_loc[nx]) - start[nx])
+                        push = max(0, e + travel(r, R.after[j], R.start_loc[nx]) - start[nx])
                         est = finish[r] + push
                     else:
                         push = e - finish[r] if seq else e
@@ -618,12 +617,12 @@ class Search:
                 order.sort(key=lambda j: -R.options[j][0].duration)
             else:
                 order.sort(key=lambda j: times[0][j])
-            partial = None
             if R.additive:  # exact insertion costs from each route's finish, no decoding
                 finish = R.decode(new_choice, new_seqs, present)[2]
                 for j in order:
                     self._insert_additive(j, new_choice, new_seqs, present, finish)
             else:
+                partial = None
                 if R.n > self.PATCH_ABOVE:  # one decode per step, then patched: decoding is linear in the jobs
                     partial = R.decode(new_choice, new_seqs, present)
                     if partial is None:

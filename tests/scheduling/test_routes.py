@@ -148,3 +148,11 @@ def test_a_search_counted_in_steps_is_reproducible():
     search = Search(routes, choice, seqs, seed=4)
     search.run(30.0, steps=150)
     assert search.steps == 150
+
+
+def test_routes_with_a_placeless_job_are_decoded_not_costed_from_places():
+    # a job without a place leaves its robot where it was: the exact per-place costs do not apply
+    placeless = PLANE + "job anywhere { plan { visit } }\n"
+    routes = Routes(Instance(spdl.loads(placeless)))
+    assert not routes.additive and not routes.reversible
+    assert Routes(Instance(spdl.loads(PLANE))).additive
