@@ -56,6 +56,7 @@ def ray_arg(text: str) -> str:
 
 def cmd_execute(args) -> int:
     from spdl.execution.execute import ExecuteOptions, execute
+    from spdl.execution.executor import PoolStartError
 
     names = policies_arg(args.policy)
     if args.plot:
@@ -90,7 +91,7 @@ def cmd_execute(args) -> int:
         report(args, failure.diagnostics, sources)
         return EXIT_ERRORS
     except RuntimeError as failure:
-        if "Ray" in str(failure):
+        if "Ray" in str(failure) or isinstance(failure, PoolStartError):
             raise CommandFailed(str(failure)) from None
         raise
     unit = model.units.time

@@ -119,8 +119,19 @@ def run(factory: Callable[[Any], Callable[[Any], Any]], context: Any, items: Seq
     return sorted(outcomes, key=lambda o: o.index)
 
 
+#: why a pool whose processes die before any work is done usually does (``spawn`` re-imports the caller's script)
+POOL_START_FAILED = ("the worker processes stopped before doing any work. A script that runs episodes on "
+                     "several workers must start them under `if __name__ == \"__main__\":` (each worker "
+                     "re-imports the script); otherwise run with workers=1")
+
+
+class PoolStartError(RuntimeError):
+    """The local pool broke before any item finished: nothing ran, so there is no per-item result to give."""
+
+
 def _run_pool(key, factory, context, indexed, workers: int, progress) -> list[Outcome]:
     import multiprocessing
+    from concurrent.futures.process import BrokenProcessPool
 
     parts = chunks(indexed, workers)
     out: list[Outcome] = []
@@ -133,6 +144,12 @@ def _run_pool(key, factory, context, indexed, workers: int, progress) -> list[Ou
                 part = pending.pop(future)
                 try:
                     got = future.result()
+                except BrokenProcessPool as failure:
+                    if not out:  # nothing ever ran: the processes could not start
+                        pool.shutdown(wait=False, cancel_futures=True)
+                        raise PoolStartError(POOL_START_FAILED) from failure
+                    got = [Outcome(i, None, f"{type(failure).__name__}: {failure}", traceback.format_exc())
+                           for i, _ in part]
                 except Exception as failure:  # the process died: every item of its chunk is reported
                     got = [Outcome(i, None, f"{type(failure).__name__}: {failure}", traceback.format_exc())
                            for i, _ in part]

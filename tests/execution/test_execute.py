@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -134,6 +137,26 @@ def test_a_failing_item_is_reported_with_the_others_kept():
     outcomes = executor.run(_explode, 10, [0, 1, 2, 3], workers=2)
     assert [o.value for o in outcomes] == [0, 10, None, 30]
     assert outcomes[2].error == "ValueError: episode two breaks" and "Traceback" in outcomes[2].traceback
+
+
+UNGUARDED = """
+from spdl.execution import executor
+
+def double(context):
+    return lambda item: 2 * item
+
+print(executor.run(double, None, [1, 2, 3, 4], workers=2))
+"""
+
+
+def test_a_pool_that_cannot_start_says_why(tmp_path):
+    """A script without a `__main__` guard: every spawned worker dies re-importing it; the run fails once,
+    saying what to change, instead of reporting every item as a broken pool."""
+    script = tmp_path / "unguarded.py"
+    script.write_text(UNGUARDED)
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert done.returncode != 0
+    assert "PoolStartError" in done.stderr and 'if __name__ == "__main__":' in done.stderr
 
 
 def test_seeds_depend_on_run_and_index_only():
