@@ -11,6 +11,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
@@ -19,6 +20,9 @@ from spdl.lang.expand import Expanded, expand
 from spdl.lang.lower import lower
 from spdl.lang.parser import gc_paused
 from spdl.lang.sources import read_source_file
+
+if TYPE_CHECKING:
+    from spdl.backends.cpsat import Progress
 
 
 @dataclass
@@ -263,9 +267,14 @@ def _no_jobs_but_a_scenario(model: ir.Model) -> SpdlError:
 
 def solve(model: ir.Model | str | os.PathLike[str], method: str = "cpsat", *, time_limit: float = 10,
           workers: int = 2, seed: int = 0, duration: str = "mean", objective: list[str] | str | None = None,
-          state=None, on_solution: Callable[[float, float], None] | None = None):
+          state=None, on_solution: Callable[[float, float], None] | None = None,
+          on_progress: Callable[[Progress], None] | None = None):
     """A verified :class:`~spdl.scheduling.schedule.Schedule` of ``model`` by a registered solve method
     (``cpsat``, ``greedy``, ``ect``, ``random``, or a plugin's), after the snapshot ``state`` if given.
+
+    ``on_solution(seconds, value)`` is called for each improving schedule; ``on_progress(progress)`` with a
+    :class:`~spdl.backends.cpsat.Progress` (elapsed, objective, bound, gap, phase) on every improvement, bound
+    and phase change, by the methods that report them (``cpsat``).
 
     Raises :class:`SpdlError` when the model cannot be scheduled (the diagnostics say why),
     :class:`StateError` for a bad snapshot, :class:`ArgumentError` for bad arguments."""
@@ -275,7 +284,7 @@ def solve(model: ir.Model | str | os.PathLike[str], method: str = "cpsat", *, ti
         solver = backends.get_method(method)
         settings = backends.solve_options(solver, {"time_limit": time_limit, "workers": workers, "seed": seed,
                                                    "duration": duration, "objective": objective,
-                                                   "on_solution": on_solution})
+                                                   "on_solution": on_solution, "on_progress": on_progress})
     except (backends.UnknownBackendError, backends.OptionError) as error:
         raise ArgumentError(str(error)) from None
     model = _as_model(model)

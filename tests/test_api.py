@@ -70,6 +70,17 @@ def test_solve_and_verify():
         spdl.solve(model, "ect", duration="median")
 
 
+def test_solve_reports_progress_with_phases_and_bounds():
+    events = []
+    schedule = spdl.solve(EXAMPLE, time_limit=3, on_progress=events.append)
+    phases = [e.phase for e in events]
+    assert phases[0] == "compile" and phases[-1] == "done"
+    last = events[-1]
+    assert last.objective == schedule.objective and last.bound == schedule.lower_bound and last.gap == 0.0
+    assert all(a.elapsed <= b.elapsed for a, b in zip(events, events[1:]))
+    assert spdl.solve(EXAMPLE, "ect", on_progress=events.append).makespan  # a method without phases ignores it
+
+
 def test_solve_from_a_state_and_a_scenario_without_jobs(root):
     model = spdl.load(EXAMPLE)
     snapshot = {"time": 5, "done": ["move_block"]}

@@ -118,6 +118,10 @@ class SolveOptions(BackendOptions):
     #: called as ``on_solution(seconds, value)`` for each improving solution
     on_solution: Callable[[float, float], None] | None = Field(None, exclude=True,
                                                                description="called for each improving solution")
+    #: called with a ``Progress`` (elapsed, objective, bound, phase) on each improvement, bound and phase
+    #: change, by the methods that have phases and bounds (cpsat); others call only ``on_solution``
+    on_progress: Callable[[Any], None] | None = Field(None, exclude=True,
+                                                      description="called on each improvement, bound and phase change")
 
     @field_validator("duration")
     @classmethod

@@ -89,8 +89,7 @@ class CpsatBackend(BaseBackend):
         return cpsat.solve(model, cpsat.Options(time_limit=settings.time_limit, workers=settings.workers,
                                                 seed=settings.seed, duration=settings.duration,
                                                 objective=settings.objective, on_solution=settings.on_solution,
-                                                # the CLI's reporter also takes phases and bounds
-                                                on_progress=getattr(settings.on_solution, "progress", None)))
+                                                on_progress=settings.on_progress))
 
     # -------------------------------------------------------------------- write
     def check_output(self, path: str | os.PathLike[str]) -> None:

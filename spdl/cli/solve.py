@@ -60,7 +60,8 @@ def cmd_solve(args) -> int:
     try:
         with reporter:
             schedule = api.solve(model, args.method, time_limit=args.time_limit, workers=args.workers, seed=args.seed,
-                                 duration=args.duration, objective=args.objective, on_solution=reporter)
+                                 duration=args.duration, objective=args.objective, on_solution=reporter,
+                                 on_progress=reporter.progress)
     except api.ArgumentError as failure:
         raise UsageError(str(failure)) from None
     except api.InvalidScheduleError as failure:
@@ -90,7 +91,7 @@ def cmd_solve(args) -> int:
 class _Reporter:
     """Live progress of a solve: on a terminal a rich status line (elapsed, best, bound, gap, phase), elsewhere
     a line per improvement on standard error; with ``--log FILE`` every event as a JSON line. It is the solve's
-    ``on_solution`` callback, and CP-SAT also finds its ``progress`` method (phases and bounds)."""
+    ``on_solution`` callback, and its ``progress`` method the ``on_progress`` one (phases and bounds)."""
 
     def __init__(self, criterion: str, live: bool, log: str | None):
         self.criterion, self.live, self.log_path = criterion, live, log
