@@ -204,7 +204,9 @@ def report() -> None:
                        if ect_d else "")
     commands = []
     for key, members in sorted(groups_by(planners, lambda r: (r["spec"]["algo"],) + tuple(
-            json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score"))).items(), reverse=True):
+            json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score")) + (
+            len(r.get("features", ())), json.dumps([r.get("teacher", {}).get(k) for k in ("samples", "horizon")]))
+            ).items(), key=lambda kv: (kv[0][0], -kv[0][4]), reverse=True):
         if not ect_d:
             break
         members.sort(key=lambda r: r["seed"])
@@ -232,8 +234,13 @@ def report() -> None:
                     f" ({r0['history'][-1]['decisions']} decisions), "
                     f"teacher {t['samples']} samples, horizon {t['horizon']})")
             took = f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min"
-            commands.append(f"* distilled scorer: `python examples/rl/distill.py --seed S --iterations {r0['iterations']} "
-                            f"--projects {r0['projects_per_round']} --validation {r0['validation_projects']} --l2 {r0['l2']:g}` (S = {seeds}); re-evaluate: "
+            extended = len(r0["features"]) > 18
+            what = what.replace("features;", "features: the 18 and a two-job lookahead;" if extended else "features;")
+            commands.append(f"* distilled scorer{' (two-job lookahead)' if extended else ''}: `python examples/rl/"
+                            f"distill.py --seed S --iterations {r0['iterations']} --projects {r0['projects_per_round']} "
+                            f"--validation {r0['validation_projects']} --l2 {r0['l2']:g}"
+                            f"{' --features extended --horizon ' + str(t['horizon']) if extended else ''}` (S = {seeds}); "
+                            "re-evaluate: "
                             f"`python examples/rl/train.py evaluate examples/rl/results/runs/{r0['name']}.json "
                             f"--projects 0..99`")
         learned.append(f"| {what} | {seeds} | {m:.1f} | {value} | {', '.join(f'{v:.1f}' for v in means)} | "

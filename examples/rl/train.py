@@ -221,7 +221,7 @@ def evaluate(path: Path, projects: list[int]) -> list[float | None]:
     elif spec["algo"] == "distilled":
         from distill import evaluate_scorer
 
-        makespans = evaluate_scorer(meta["weights"], projects)
+        makespans = evaluate_scorer(meta["weights"], projects, meta["features"])
     elif spec["algo"] == "rollout":
         from rollout import evaluate as evaluate_rollout
         from rollout import make_rollout

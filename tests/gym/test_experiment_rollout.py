@@ -93,11 +93,30 @@ def test_scorer_on_is_ect_alone_is_ect():
     assert a.makespan == b.makespan and a.schedule.jobs == b.schedule.jobs
 
 
+def test_extended_features_keep_the_base_columns():
+    """``--features extended`` appends the two-job lookahead to the 18 features, which stay as they are."""
+    import distill
+    import rollout
+    import train
+
+    env = rollout._env()
+    env.reset(seed=0, options={"project": train.test_project(3, True)})
+    root = rollout.FastSim.from_env(env)
+    acts = root.actions()
+    ect = rollout.ect_action(root)
+    base = distill.features(root, acts, ect)
+    ext = distill.features(root, acts, ect, distill.EXTENDED)
+    assert ext.shape == (len(acts), len(distill.EXTENDED))
+    assert np.array_equal(ext[:, : len(distill.FEATURES)], base) and np.isfinite(ext).all()
+
+
 COMMITTED = sorted(p for p in RUNS.glob("*.json") if p.name.startswith(("rollout-", "distilled-")))
 
 
 @pytest.mark.parametrize("path", [p for p in COMMITTED if p.name.startswith("rollout-")][:1] +
-                         [p for p in COMMITTED if p.name.startswith("distilled-")][:1], ids=lambda p: p.stem)
+                         # one run of each distilled configuration (its seed 0)
+                         [p for p in COMMITTED if p.name.startswith("distilled-") and p.stem.endswith("-s0")],
+                         ids=lambda p: p.stem)
 def test_evaluate_reproduces_a_committed_row(path, capsys):
     import train
 
