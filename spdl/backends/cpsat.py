@@ -741,6 +741,9 @@ def _race(model: ir.Model, c: Compiled, instance: Instance, options: Options, bu
     scale = _scale(criterion, c.timing.tick)
     workers = max(1, options.workers - 1)
     solver = _solver(options, seconds, workers)
+    # the routes search finds the schedules; CP-SAT's part is mostly the bound, and the circuits' full LP
+    # (cuts included) is what gives one (the paper's projects, 10 s: bound 96-103 against 80-91 at level 1)
+    solver.parameters.linearization_level = 2
     proven = threading.Event()
     out: dict = {}
 
