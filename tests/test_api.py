@@ -77,7 +77,7 @@ def test_solve_reports_progress_with_phases_and_bounds():
     assert phases[0] == "compile" and phases[-1] == "done"
     last = events[-1]
     assert last.objective == schedule.objective and last.bound == schedule.lower_bound and last.gap == 0.0
-    assert all(a.elapsed <= b.elapsed for a, b in zip(events, events[1:]))
+    assert all(a.elapsed <= b.elapsed for a, b in zip(events, events[1:], strict=False))
     assert spdl.solve(EXAMPLE, "ect", on_progress=events.append).makespan  # a method without phases ignores it
 
 
