@@ -430,6 +430,8 @@ def main() -> None:
                args.cem_generations, args.cem_population, 4, args.cem_projects, args.cem_std, names, args.workers)
     test = evaluate_scorer(data["weights"], TEST, names)
     tag = "" if args.features == "base" else f"x{len(names)}-"
+    if args.iterations > 1:
+        tag += f"dagger{args.iterations}x{args.projects}-"
     default = not tag and (args.samples, args.horizon) == (64, 3)  # the first committed runs' names
     name = (f"distilled-dist-event-rollout-s{args.seed}" if default else
             f"distilled-{tag}dist-event-rollout-n{args.samples}-h{args.horizon}-s{args.seed}")

@@ -205,8 +205,10 @@ def report() -> None:
     commands = []
     for key, members in sorted(groups_by(planners, lambda r: (r["spec"]["algo"],) + tuple(
             json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score")) + (
-            len(r.get("features", ())), json.dumps([r.get("teacher", {}).get(k) for k in ("samples", "horizon")]))
-            ).items(), key=lambda kv: (kv[0][0], -kv[0][4]), reverse=True):
+            len(r.get("features", ())), json.dumps([r.get("teacher", {}).get(k) for k in ("samples", "horizon")] +
+                                                   [r.get(k) for k in ("iterations", "projects_per_round")]))
+            ).items(), key=lambda kv: (kv[0][0] != "rollout", kv[0][4], json.loads(kv[0][5])[2] or 0,
+                                      -(json.loads(kv[0][5])[1] or 0))):  # the planner, then the scorers as run
         if not ect_d:
             break
         members.sort(key=lambda r: r["seed"])
@@ -231,7 +233,9 @@ def report() -> None:
                     f"features; " + (f"DAgger, {r0['iterations']} rounds x {r0['projects_per_round']} training projects"
                                      if r0["iterations"] > 1 else
                                      f"the teacher's trajectories on {r0['projects_per_round']} training projects") +
-                    f" ({r0['history'][-1]['decisions']} decisions), "
+                    f" ({r0['history'][-1]['decisions']} decisions"
+                    + (f"; round kept, by {r0['validation_projects']} validation projects: "
+                       f"{', '.join(str(r['round']) for r in members)}" if r0["iterations"] > 1 else "") + "), "
                     f"teacher {t['samples']} samples, horizon {t['horizon']})")
             took = f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min"
             extended = len(r0["features"]) > 18
@@ -239,7 +243,10 @@ def report() -> None:
             commands.append(f"* distilled scorer{' (two-job lookahead)' if extended else ''}: `python examples/rl/"
                             f"distill.py --seed S --iterations {r0['iterations']} --projects {r0['projects_per_round']} "
                             f"--validation {r0['validation_projects']} --l2 {r0['l2']:g}"
-                            f"{' --features extended --horizon ' + str(t['horizon']) if extended else ''}` (S = {seeds}); "
+                            f"{'' if (t['samples'], t['horizon']) == (64, 3) else ' --samples ' + str(t['samples'])}"
+                            f"{'' if (t['samples'], t['horizon']) == (64, 3) else ' --horizon ' + str(t['horizon'])}"
+                            f"{' --features extended' if extended else ''}"
+                            f"{' --workers 2' if (t['samples'], t['horizon']) != (64, 3) else ''}` (S = {seeds}); "
                             "re-evaluate: "
                             f"`python examples/rl/train.py evaluate examples/rl/results/runs/{r0['name']}.json "
                             f"--projects 0..99`")
@@ -267,7 +274,7 @@ def report() -> None:
                f" min in all; {sum(1 for r in planners if r['spec']['algo'] == 'distilled')} distillations (teacher "
                f"labels, fits, validation; test evaluation not included), "
                f"{sum(r['seconds'] for r in planners if r['spec']['algo'] == 'distilled') / 60:.0f} min in all "
-               f"(one process at a time, `nice -n 19`, on a machine busy with another engineer's benchmarks).")]
+               f"(one run at a time, at most 2 processes, `nice -n 19`, on a machine busy with another engineer's benchmarks).")]
     blocks = {"budget": budget, "baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
               "learned": learned, "state": state, "long": longer}
     text = DOC.read_text(encoding="utf-8")
