@@ -39,6 +39,8 @@ PENALTY = 1_000_000
 #: above this many jobs, insertion positions are restricted to a job's spatial neighbours
 GRANULAR = 150
 NEIGHBOURS = 16
+#: the chance that recreate skips an insertion position (not a route's first): a little noise in the greedy
+SKIP = 0.01
 #: up to this many locations the travel times are tabulated (dense); above, the instance's memo is asked
 DENSE_TRAVEL = 300
 
@@ -223,6 +225,19 @@ class Routes:
                     where = end_loc[j]
             finish[r] = t
         return start, end, finish
+
+    def finishes(self, choice: list[int], seqs: list[list[int]]) -> list[int]:
+        """Each robot's finish where routes are :attr:`additive`: its free time, its jobs' durations and the
+        travels between the places in :attr:`after` (the same as :meth:`decode`'s, without the times)."""
+        assert self.tables is not None
+        options, start, after, out = self.options, self.start_loc, self.after, []
+        for r, seq in enumerate(seqs):
+            table, t, where = self.tables[r], self.free0[r], self.loc0[r]
+            for j in seq:
+                t += table[where][start[j]] + options[j][choice[j]].duration
+                where = after[j]
+            out.append(t)
+        return out
 
     def cost(self, choice: list[int], seqs: list[list[int]]):
         """``(penalty, primary, tie-break)``, plus the decoded times; ``None`` on a deadlock."""
@@ -442,7 +457,7 @@ class Search:
                 for p in positions:
                     if p < lo or p > hi:
                         continue
-                    if p and rng.random() < 0.01:
+                    if p and rng.random() < SKIP:
                         continue
                     prev = seq[p - 1] if p else -1
                     if prev >= 0:
@@ -488,38 +503,44 @@ class Search:
     def _insert_additive(self, j: int, choice, seqs, present, finish: list) -> None:
         """:meth:`_insert` where routes are :attr:`Routes.additive`: inserting ``j`` between two jobs adds
         exactly its duration and the change of travel to its robot's finish (no release to wait for), so
-        every position's cost is exact without decoding; ``finish`` is updated in place."""
+        every position's cost is exact without decoding; ``finish`` is updated in place. As in :meth:`_insert`
+        each position but the first is skipped with probability :data:`SKIP`; the skipped ones are drawn by
+        their geometric gaps (one draw per skip, not one per position: this loop is most of a step)."""
         R, rng = self.R, self.rng
         assert R.tables is not None
-        after, sloc = R.after, R.start_loc
-        here, out = sloc[j], R.after[j]
+        after, sloc, tables = R.after, R.start_loc, R.tables
+        here, out = sloc[j], after[j]
         makespan = max(finish)
+        log_keep = math.log(1.0 - SKIP)
         best = None
         for k, o in enumerate(R.options[j]):
             (r,) = o.robots
-            table, seq = R.tables[r], seqs[r]
-            prev = R.loc0[r]
-            into, fin = table[prev], finish[r]
-            best_r = None
-            for p in range(len(seq) + 1):
-                if p < len(seq):
-                    nxt = sloc[seq[p]]
-                    push = into[here] + table[out][nxt] - into[nxt] + o.duration
+            table, seq, d = tables[r], seqs[r], o.duration
+            from_out, fin = table[out], finish[r]
+            into = table[R.loc0[r]]
+            skip = int(math.log(1.0 - rng.random()) / log_keep) + 1
+            best_0 = best_1 = best_p = -1
+            for p, x in enumerate(seq):
+                nxt = sloc[x]
+                if p == skip:
+                    skip += int(math.log(1.0 - rng.random()) / log_keep) + 1
                 else:
-                    push = into[here] + o.duration
-                if not (p and rng.random() < 0.01):
+                    push = into[here] + from_out[nxt] - into[nxt] + d
                     est = fin + push
-                    key = (est if est > makespan else makespan, push)
-                    if best_r is None or key < best_r[0]:
-                        best_r = (key, p)
-                if p < len(seq):
-                    prev = after[seq[p]]
-                    into = table[prev]
-            if best_r is None:
-                continue
-            key2 = (best_r[0][0], best_r[0][1], rng.random())
+                    key0 = est if est > makespan else makespan
+                    if best_p < 0 or key0 < best_0 or (key0 == best_0 and push < best_1):
+                        best_0, best_1, best_p = key0, push, p
+                into = table[after[x]]
+            p = len(seq)
+            if p != skip:
+                push = into[here] + d
+                est = fin + push
+                key0 = est if est > makespan else makespan
+                if best_p < 0 or key0 < best_0 or (key0 == best_0 and push < best_1):
+                    best_0, best_1, best_p = key0, push, p
+            key2 = (best_0, best_1, rng.random())
             if best is None or key2 < best[0]:
-                best = (key2, k, r, best_r[1])
+                best = (key2, k, r, best_p)
         assert best is not None  # position 0 is never skipped
         (_, push, _), k, r, p = best
         choice[j] = k
@@ -618,7 +639,7 @@ class Search:
             else:
                 order.sort(key=lambda j: times[0][j])
             if R.additive:  # exact insertion costs from each route's finish, no decoding
-                finish = R.decode(new_choice, new_seqs, present)[2]
+                finish = R.finishes(new_choice, new_seqs)
                 for j in order:
                     self._insert_additive(j, new_choice, new_seqs, present, finish)
             else:

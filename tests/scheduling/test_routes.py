@@ -156,3 +156,55 @@ def test_routes_with_a_placeless_job_are_decoded_not_costed_from_places():
     routes = Routes(Instance(spdl.loads(placeless)))
     assert not routes.additive and not routes.reversible
     assert Routes(Instance(spdl.loads(PLANE))).additive
+
+
+MOVES = """
+model moves { unit time = s; unit distance = m; metric = manhattan; objective = makespan; }
+operation grasp;
+point a { at = (0, 0); }
+point b { at = (6, 0); }
+point c { at = (0, 4); }
+point d { at = (5, 5); }
+robot r1 { at = a; speed = 1 m/s; can grasp = 2 s; }
+robot r2 { at = d; speed = 0.5 m/s; can grasp = 3 s; }
+""" + "".join(f"component k{i} {{ start = {s}; goal = {g}; }}\njob m{i} {{ move = k{i}; plan {{ grasp }} }}\n"
+              for i, (s, g) in enumerate(["ab", "bc", "cd", "da", "ac", "bd"]))
+
+
+def test_finishes_of_additive_routes_are_the_decoded_ones_when_jobs_move_their_robot():
+    """A move job starts where its part is and leaves the robot where the part goes: the exact insertion
+    costs and :meth:`Routes.finishes` charge the travel to its start, as decoding does."""
+    import random
+
+    routes = Routes(Instance(spdl.loads(MOVES)))
+    assert routes.additive and not routes.reversible
+    assert any(s != e for s, e in zip(routes.start_loc, routes.end_loc, strict=True))
+    rng = random.Random(0)
+    for _ in range(30):
+        jobs = list(range(routes.n))
+        rng.shuffle(jobs)
+        seqs: list[list[int]] = [[], []]
+        choice = [0] * routes.n
+        for j in jobs:
+            k = rng.randrange(len(routes.options[j]))
+            choice[j] = k
+            seqs[routes.options[j][k].robots[0]].append(j)
+        assert routes.finishes(choice, seqs) == routes.decode(choice, seqs)[2]
+
+
+def test_additive_insertion_costs_are_exact():
+    """Each insertion of the search on additive routes adds to its robot's finish exactly what decoding
+    the new routes gives."""
+    from spdl.scheduling.routes import Search
+
+    routes = Routes(Instance(spdl.loads(MOVES)))
+    choice = [0] * routes.n
+    seqs: list[list[int]] = [[j for j in range(routes.n) if routes.options[j][0].robots == (r,)] for r in range(2)]
+    search = Search(routes, choice, seqs, seed=1)
+    for j in range(routes.n):
+        rest = [[x for x in s if x != j] for s in seqs]
+        present = [x != j for x in range(routes.n)]
+        finish = routes.finishes(choice, rest)
+        new_choice = list(choice)
+        search._insert_additive(j, new_choice, rest, present, finish)
+        assert finish == routes.decode(new_choice, rest)[2] and sorted(sum(rest, [])) == list(range(routes.n))
