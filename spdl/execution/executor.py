@@ -120,9 +120,10 @@ def run(factory: Callable[[Any], Callable[[Any], Any]], context: Any, items: Seq
 
 
 #: why a pool whose processes die before any work is done usually does (``spawn`` re-imports the caller's script)
-POOL_START_FAILED = ("the worker processes stopped before doing any work. A script that runs episodes on "
+POOL_START_FAILED = ("the worker processes stopped before any item finished. A script that runs episodes on "
                      "several workers must start them under `if __name__ == \"__main__\":` (each worker "
-                     "re-imports the script); otherwise run with workers=1")
+                     "re-imports the script); a worker killed by the system (memory) stops them too. "
+                     "Otherwise run with workers=1 to see the error")
 
 
 class PoolStartError(RuntimeError):
@@ -145,7 +146,7 @@ def _run_pool(key, factory, context, indexed, workers: int, progress) -> list[Ou
                 try:
                     got = future.result()
                 except BrokenProcessPool as failure:
-                    if not out:  # nothing ever ran: the processes could not start
+                    if not out:  # nothing finished: most often the processes could not start
                         pool.shutdown(wait=False, cancel_futures=True)
                         raise PoolStartError(POOL_START_FAILED) from failure
                     got = [Outcome(i, None, f"{type(failure).__name__}: {failure}", traceback.format_exc())
