@@ -46,6 +46,12 @@ from spdl.lang.units import BASE_DIMENSIONS, DEFAULT_UNITS, UnitSystem
 
 #: statements (and loop iterations) one model may expand to; beyond this a loop is almost surely a mistake
 MAX_STATEMENTS = 2_000_000
+#: the units of work one evaluation of a `for` (its range or list, its scope) and of an `if` (its condition,
+#: its scope) count: a unit is about a plain iteration's time (1.5-2 us), a `for` costs about five, an `if`
+#: three; counted with a margin so that 2,000,000 units stay within seconds whatever they are spent on (a nest
+#: of loops over nothing included)
+LOOP_SETUP = 8
+IF_SETUP = 4
 #: files one include chain may nest (a deeper chain is refused, never a RecursionError)
 MAX_INCLUDE_DEPTH = 32
 #: `for`/`if`/`include` nesting across files (each file on its own is held to the parser's limit)
@@ -357,11 +363,11 @@ class Expander(ast.Visitor[None]):
         self.out.units = UnitSystem(**chosen)
 
     # statements ------------------------------------------------------------
-    def _tick(self, span: Span) -> None:
-        """Count one unit of work (a statement or a loop iteration); stop past the limit."""
-        self.count += 1
+    def _tick(self, span: Span, units: int = 1) -> None:
+        """Count ``units`` of work (a statement, a loop iteration, a loop's set-up); stop past the limit."""
+        self.count += units
         if self.count > MAX_STATEMENTS:
-            self._diag("E205", f"the model expands to more than {MAX_STATEMENTS:,} statements and loop iterations", span,
+            self._diag("E205", f"the model expands to more than {MAX_STATEMENTS:,} units of work (statements, loop iterations, loops and conditions evaluated)", span,
                        help="reduce the loop ranges")
             raise _Stop
 
@@ -480,6 +486,7 @@ class Expander(ast.Visitor[None]):
         self._for(s, env, file, stack, loop)
 
     def visit_If(self, s: ast.If, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
+        self._tick(s.span, IF_SETUP - 1)  # the statement itself counted one as it was walked
         condition = self.evaluator.eval(s.condition, env)
         if not isinstance(condition, BoolV):
             raise EvalError("E204", f"an `if` needs a boolean, found {describe(condition)}", s.condition.span)
@@ -500,6 +507,7 @@ class Expander(ast.Visitor[None]):
 
     def _for(self, s: ast.For, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
         values: Sequence[Value] | range
+        self._tick(s.span, LOOP_SETUP - 1)  # the `for` statement itself counted one as it was walked
         if isinstance(s.iterable, ast.Range):
             start = _whole(self.evaluator.eval(s.iterable.start, env), "a range bound")
             end = _whole(self.evaluator.eval(s.iterable.end, env), "a range bound")
@@ -517,10 +525,13 @@ class Expander(ast.Visitor[None]):
         # refuse before building: every iteration costs at least its body's statements
         estimate = len(values) * (1 + self._cost(s.body))
         if self.count + estimate > MAX_STATEMENTS:
-            self._diag("E205", f"this loop expands to at least {estimate:,} statements and iterations; "
+            self._diag("E205", f"this loop expands to at least {estimate:,} units of work (statements, iterations, inner loops evaluated); "
                        f"the limit is {MAX_STATEMENTS:,}", s.iterable.span, help="reduce the loop ranges",
                        notes=[f"the model had expanded {self.count:,} before it"] if self.count > 1000 else None)
             raise _Stop
+        if not s.body:  # nothing to build: the iterations are counted, not run
+            self._tick(s.span, len(values))
+            return
         for raw in _values(values, s.var_span):
             self._tick(s.span)
             env.scopes.append({s.var: raw})
@@ -542,9 +553,9 @@ class Expander(ast.Visitor[None]):
         for s in statements:
             cost += 1
             if isinstance(s, ast.For):
-                cost += _literal_length(s.iterable) * (1 + self._cost(s.body))
+                cost += LOOP_SETUP - 1 + _literal_length(s.iterable) * (1 + self._cost(s.body))
             elif isinstance(s, ast.If):
-                cost += min(self._cost(s.then), self._cost(s.otherwise or []))
+                cost += IF_SETUP - 1 + min(self._cost(s.then), self._cost(s.otherwise or []))
             if cost > MAX_STATEMENTS:
                 break
         self._costs[key] = cost

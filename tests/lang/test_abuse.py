@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 import spdl
@@ -306,6 +306,9 @@ def test_no_include_path_reads_outside_or_raises(tmp_path, target):
 @settings(max_examples=40, deadline=None)
 @given(st.lists(st.tuples(st.integers(-5, 10**7), st.integers(-5, 10**7)), min_size=1, max_size=4),
        st.sampled_from(["", "point p[i] { at = (i, 0); }", "param x = i;"]))
+# found by this test: 857,000 evaluations of loops over nothing were one unit each (68 s); a `for` now counts 8
+@example(ranges=[(157, 302), (164, 6079), (225720, 0), (0, 0)], body="")
+@example(ranges=[(0, 222_221), (3, 0)], body="")
 def test_random_loop_nests_are_bounded(ranges, body):
     text = body
     for lo, hi in reversed(ranges):
