@@ -114,10 +114,7 @@ def best_known(seed: int, search_seeds: int, steps: int, cpsat_seconds: float, w
     code = solver.solve(cp)
     row["cpsat"] = None
     if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):  # its schedule, decoded with spdl's rules and checked
-        seqs = sequences(solver, literals, routes.nr)
-        choice = [next(k for k, o in enumerate(routes.options[j]) if o.robots == (r,))
-                  for j in range(routes.n) for r, seq in enumerate(seqs) if j in seq]
-        schedule = routes.to_schedule(choice, seqs, "routing model")
+        schedule = _schedule_of(instance, sequences(solver, literals, routes.nr))
         assert not verify(model, schedule) and schedule.makespan == solver.objective_value
         row["cpsat"] = schedule.makespan
     row["bound"] = solver.best_objective_bound

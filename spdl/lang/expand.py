@@ -44,7 +44,8 @@ from spdl.lang.parser import MAX_DEPTH, parse
 from spdl.lang.sources import SourceError, is_regular_file, max_source_bytes, read_source_file, too_large_help
 from spdl.lang.units import BASE_DIMENSIONS, DEFAULT_UNITS, UnitSystem
 
-#: statements (and loop iterations) one model may expand to; beyond this a loop is almost surely a mistake
+#: units of work (statements, loop iterations, loops and conditions evaluated: :data:`LOOP_SETUP`) one model
+#: may expand to; beyond this a loop is almost surely a mistake
 MAX_STATEMENTS = 2_000_000
 #: the units of work one evaluation of a `for` (its range or list, its scope) and of an `if` (its condition,
 #: its scope) count: a unit is about a plain iteration's time (1.5-2 us), a `for` costs about five, an `if`

@@ -227,8 +227,9 @@ class Routes:
         return start, end, finish
 
     def finishes(self, choice: list[int], seqs: list[list[int]]) -> list[int]:
-        """Each robot's finish where routes are :attr:`additive`: its free time, its jobs' durations and the
-        travels between the places in :attr:`after` (the same as :meth:`decode`'s, without the times)."""
+        """Each robot's finish where routes are :attr:`additive`: its free time, its jobs' durations and its
+        travels, each from where the previous job left it (:attr:`after`) to the next one's start (the same as
+        :meth:`decode`'s, without the times)."""
         assert self.tables is not None
         options, start, after, out = self.options, self.start_loc, self.after, []
         for r, seq in enumerate(seqs):
@@ -511,19 +512,18 @@ class Search:
         after, sloc, tables = R.after, R.start_loc, R.tables
         here, out = sloc[j], after[j]
         makespan = max(finish)
-        log_keep = math.log(1.0 - SKIP)
         best = None
         for k, o in enumerate(R.options[j]):
             (r,) = o.robots
             table, seq, d = tables[r], seqs[r], o.duration
             from_out, fin = table[out], finish[r]
             into = table[R.loc0[r]]
-            skip = int(math.log(1.0 - rng.random()) / log_keep) + 1
+            skip = self._skip_gap()
             best_0 = best_1 = best_p = -1
             for p, x in enumerate(seq):
                 nxt = sloc[x]
                 if p == skip:
-                    skip += int(math.log(1.0 - rng.random()) / log_keep) + 1
+                    skip += self._skip_gap()
                 else:
                     push = into[here] + from_out[nxt] - into[nxt] + d
                     est = fin + push
@@ -547,6 +547,10 @@ class Search:
         seqs[r].insert(p, j)
         present[j] = True
         finish[r] += push
+
+    def _skip_gap(self) -> int:
+        """Positions to the next one skipped, when each is skipped with probability :data:`SKIP` (geometric)."""
+        return int(math.log(1.0 - self.rng.random()) / math.log(1.0 - SKIP)) + 1
 
     def _window(self, j, seq, present) -> tuple[int, int]:
         """Positions on this route after its predecessors and before its successors on it."""

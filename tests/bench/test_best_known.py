@@ -16,7 +16,7 @@ from spdl.semantics.instance import Instance
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "bench"))
 
 from best_known import routing_model, sequences  # noqa: E402
-from peers import project  # noqa: E402
+from peers import _schedule_of, project  # noqa: E402
 
 
 def test_the_routing_model_proves_spdls_optimum_and_its_routes_verify():
@@ -30,9 +30,7 @@ def test_the_routing_model_proves_spdls_optimum_and_its_routes_verify():
     assert solver.solve(cp) == cp_model.OPTIMAL
     seqs = sequences(solver, literals, routes.nr)
     assert sorted(j for seq in seqs for j in seq) == list(range(routes.n))
-    choice = [next(k for k, o in enumerate(routes.options[j]) if o.robots == (r,))
-              for j in range(routes.n) for r, seq in enumerate(seqs) if j in seq]
-    schedule = routes.to_schedule(choice, seqs)
+    schedule = _schedule_of(routes.inst, seqs)
     assert not verify(model, schedule) and schedule.makespan == solver.objective_value
     own = solve(model, Options(time_limit=60, workers=2))
     assert own.status == "optimal" and own.makespan == solver.objective_value
