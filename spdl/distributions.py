@@ -16,6 +16,7 @@ server and the MDP discretiser read the registry (:func:`calls`), and the IR's
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass
 from statistics import NormalDist
 from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Final, Literal, Self, TypeAlias, Union
@@ -36,6 +37,25 @@ from pydantic import (
 TIME: Final = "time"
 PROBABILITY: Final = "probability"
 PLAIN: Final = "plain"
+
+#: a duration statistic: ``mean``, or a percentile ``pNN`` strictly between 0 and 100 (``p90``, ``p99.5``);
+#: the one spelling every command, option and schedule file accepts
+STATISTIC: Final = re.compile(r"mean|p(\d{1,2}(?:\.\d+)?)")
+
+
+def statistic_quantile(which: str) -> float | None:
+    """The quantile (in ``(0, 1)``) a statistic names, ``None`` for ``mean``; :class:`ValueError` otherwise."""
+    match = STATISTIC.fullmatch(which) if isinstance(which, str) else None
+    if match is None or (match.group(1) is not None and float(match.group(1)) <= 0):
+        raise ValueError(f"the duration statistic is `mean` or a percentile `pNN` with 0 < NN < 100 "
+                         f"(e.g. `p90`, `p99.5`), not `{which}`")
+    return None if match.group(1) is None else float(match.group(1)) / 100.0
+
+
+def check_statistic(which: str) -> str:
+    """``which`` if it names a duration statistic (:func:`statistic_quantile`); :class:`ValueError` otherwise."""
+    statistic_quantile(which)
+    return which
 
 
 @dataclass(frozen=True, slots=True)
@@ -157,12 +177,9 @@ class BaseDistribution(BaseModel):
         return False
 
     def statistic(self, which: str) -> float:
-        """``mean`` or ``pNN`` (a quantile in percent), as the CLI spells it."""
-        if which == "mean":
-            return self.mean()
-        if which.startswith("p") and which[1:].replace(".", "", 1).isdigit():
-            return self.quantile(float(which[1:]) / 100.0)
-        raise ValueError(f"unknown statistic {which!r}; use `mean` or `pNN` such as `p90`")
+        """``mean`` or ``pNN`` (a quantile in percent, :data:`STATISTIC`)."""
+        q = statistic_quantile(which)
+        return self.mean() if q is None else self.quantile(q)
 
     # what the MDP discretiser needs ---------------------------------------------
     def atoms(self) -> list[tuple[float, float]] | None:

@@ -184,3 +184,43 @@ def test_the_registry_lists_the_built_in_distributions_in_order():
     assert [c.kind_name() for c in registered()] == ["constant", "normal", "uniform", "triangular", "discrete"]
     assert list(calls()) == ["normal", "uniform", "triangular"]
     assert Normal.signature() == "normal(mean, std)" and Uniform.arity() == 2
+
+
+STATISTICS = ["mean", "p1", "p50", "p90", "p99", "p99.5", "p0.5", "p05", "p0", "p00", "p0.0", "p100", "p", "pp",
+              "P90", "p 90", "p90.", "p-1", "median", "", "mean "]
+
+
+@pytest.mark.parametrize("which", STATISTICS)
+def test_every_entry_point_accepts_the_same_duration_statistics(which):
+    """One spelling of a duration statistic: solve and compile options, the CLI, schedule files, the gym env and
+    the distributions themselves accept and refuse the same strings (p99.5 was refused by `solve` and accepted
+    in a schedule file)."""
+    import argparse
+
+    from pydantic import ValidationError
+
+    from spdl.backends.base import SolveOptions
+    from spdl.backends.cpsat_target import CpsatOptions
+    from spdl.cli.common import duration_arg
+    from spdl.distributions import statistic_quantile
+    from spdl.scheduling.schedule import check_duration
+
+    def accepts(check) -> bool:
+        try:
+            check()
+        except (ValueError, ValidationError, argparse.ArgumentTypeError):
+            return False
+        return True
+
+    verdicts = {
+        "rule": accepts(lambda: statistic_quantile(which)),
+        "solve": accepts(lambda: SolveOptions(duration=which)),
+        "compile": accepts(lambda: CpsatOptions(duration=which)),
+        "cli": accepts(lambda: duration_arg(which)),
+        "schedule": accepts(lambda: check_duration(which)),
+        "distribution": accepts(lambda: Uniform(low=0, high=10).statistic(which)),
+    }
+    assert len(set(verdicts.values())) == 1, verdicts
+    assert verdicts["rule"] == (which in {"mean", "p1", "p50", "p90", "p99", "p99.5", "p0.5", "p05"})
+    if verdicts["rule"] and which != "mean":
+        assert Uniform(low=0, high=10).statistic(which) == pytest.approx(float(which[1:]) / 10)

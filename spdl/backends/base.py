@@ -15,7 +15,6 @@ from __future__ import annotations
 import difflib
 import io
 import os
-import re
 import typing
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterable, Mapping
@@ -26,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic
+from spdl.distributions import check_statistic
 
 ENTRY_POINT_GROUP = "spdl.backends"
 
@@ -33,8 +33,6 @@ ENTRY_POINT_GROUP = "spdl.backends"
 PLANNED: dict[str, str] = {
 }
 
-#: ``mean``, or a quantile in whole percent ``p1`` .. ``p99``
-DURATION = re.compile(r"mean|p([1-9]|[1-9][0-9])")
 #: the criteria an objective may list
 OBJECTIVES = ("makespan", "weighted_completion", "travel")
 
@@ -75,10 +73,9 @@ class UnknownBackendError(LookupError):
 
 # ----------------------------------------------------------- value checks
 def check_duration(value: str) -> str:
-    """``value`` if it names a duration statistic; :class:`ValueError` otherwise."""
-    if not isinstance(value, str) or not DURATION.fullmatch(value):
-        raise ValueError(f"the duration statistic is `mean` or a percentile `p1` .. `p99` (e.g. `p90`), not `{value}`")
-    return value
+    """``value`` if it names a duration statistic (:data:`spdl.distributions.STATISTIC`); :class:`ValueError`
+    otherwise."""
+    return check_statistic(value)
 
 
 def check_objective(value: str | list[str]) -> list[str]:
@@ -105,23 +102,13 @@ class NoOptions(BackendOptions):
     """For a backend without options: any option is refused, by name."""
 
 
-class SolveOptions(BackendOptions):
-    """What every solve method is given (a method may declare a subclass with more)."""
+class ScheduleOptions(BackendOptions):
+    """What shapes a schedule, for compiling and solving alike: the duration statistic and the objective."""
 
-    model_config = ConfigDict(arbitrary_types_allowed=True)
-
-    time_limit: float = Field(10.0, gt=0, allow_inf_nan=False, description="seconds the method may take in all")
-    workers: int = Field(2, ge=1, description="parallel search workers")
-    seed: int = Field(0, description="the random seed")
-    duration: str = Field("mean", description="the duration statistic: mean (default) or p1 .. p99")
-    objective: list[str] | None = Field(None, description="criteria to minimise in order (default: the model's)")
-    #: called as ``on_solution(seconds, value)`` for each improving solution
-    on_solution: Callable[[float, float], None] | None = Field(None, exclude=True,
-                                                               description="called for each improving solution")
-    #: called with a ``Progress`` (elapsed, objective, bound, phase) on each improvement, bound and phase
-    #: change, by the methods that have phases and bounds (cpsat); others call only ``on_solution``
-    on_progress: Callable[[Any], None] | None = Field(None, exclude=True,
-                                                      description="called on each improvement, bound and phase change")
+    duration: str = Field("mean", description="the duration statistic: mean (default) or a percentile pNN, "
+                                               "0 < NN < 100 (p90, p99.5)")
+    objective: list[str] | None = Field(None, description="criteria to minimise in order, comma-separated "
+                                                          "(default: the model's); the first is the objective")
 
     @field_validator("duration")
     @classmethod
@@ -132,6 +119,23 @@ class SolveOptions(BackendOptions):
     @classmethod
     def _objective(cls, value: Any) -> Any:
         return None if value is None else check_objective(value)
+
+
+class SolveOptions(ScheduleOptions):
+    """What every solve method is given (a method may declare a subclass with more)."""
+
+    model_config = ConfigDict(arbitrary_types_allowed=True)
+
+    time_limit: float = Field(10.0, gt=0, allow_inf_nan=False, description="seconds the method may take in all")
+    workers: int = Field(2, ge=1, description="parallel search workers")
+    seed: int = Field(0, description="the random seed")
+    #: called as ``on_solution(seconds, value)`` for each improving solution
+    on_solution: Callable[[float, float], None] | None = Field(None, exclude=True,
+                                                               description="called for each improving solution")
+    #: called with a ``Progress`` (elapsed, objective, bound, phase) on each improvement, bound and phase
+    #: change, by the methods that have phases and bounds (cpsat); others call only ``on_solution``
+    on_progress: Callable[[Any], None] | None = Field(None, exclude=True,
+                                                      description="called on each improvement, bound and phase change")
 
 
 def option_help(options: type[BaseModel]) -> list[tuple[str, str]]:

@@ -17,43 +17,26 @@ import tempfile
 from pathlib import Path
 from typing import IO, Any
 
-from pydantic import Field, field_validator
+from pydantic import Field
 
 from spdl import ir
-from spdl.backends.base import (  # noqa: F401  (DURATION, OBJECTIVES: re-exported from their old place)
-    DURATION,
-    OBJECTIVES,
+from spdl.backends.base import (
     BackendError,
-    BackendOptions,
     BaseBackend,
     OptionError,
-    check_duration,
-    check_objective,
+    ScheduleOptions,
     parse_options,
     suffix_of,
 )
 
 
-class CpsatOptions(BackendOptions):
-    """The compile options of the cpsat target (``-O key=value``)."""
+class CpsatOptions(ScheduleOptions):
+    """The compile options of the cpsat target (``-O key=value``): the schedule's, and the warm start's."""
 
-    duration: str = Field("mean", description="the duration statistic: mean (default) or p1 .. p99")
-    objective: list[str] | None = Field(
-        None, description="criteria to minimise, comma-separated (default: the model's); the first is the objective")
     warm_start: bool = Field(True, description="hint the model with a dispatcher's schedule (default true)")
     improve_seconds: float = Field(0.0, ge=0, allow_inf_nan=False,
                                    description="seconds of local search on the warm start (default 0 when compiling)")
     seed: int = Field(0, description="the random seed of the local search (default 0)")
-
-    @field_validator("duration")
-    @classmethod
-    def _duration(cls, value: str) -> str:
-        return check_duration(value)
-
-    @field_validator("objective", mode="before")
-    @classmethod
-    def _objective(cls, value: Any) -> Any:
-        return None if value is None else check_objective(value)
 
 
 class CpsatBackend(BaseBackend):

@@ -34,7 +34,7 @@ class GymOptions(BackendOptions):
     projections: bool | None = Field(None,
                                      description="projected completion per option in the observation (default false)")
     visible: int | None = Field(None, ge=1, description="the visible window (default: the scenario's, or every job)")
-    durations: str | None = Field(None, description="sample (default), mean or p1 .. p99")
+    durations: str | None = Field(None, description="sample (default), mean or a percentile pNN (p90, p99.5)")
     max_options: int | None = Field(None, ge=1, description="options per visible job in the action space (default 32)")
     travel: bool | None = Field(None, description="whether robots travel (default: the scenario's travel, else true)")
 

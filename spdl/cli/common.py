@@ -348,7 +348,7 @@ def print_table(args, title: str | None, columns: Sequence[str], rows: Sequence[
 
 # -------------------------------------------------------- argument types
 def duration_arg(text: str) -> str:
-    """``mean`` or ``p1`` .. ``p99``."""
+    """``mean`` or a percentile ``pNN``, 0 < NN < 100."""
     from spdl.backends.base import check_duration
 
     try:

@@ -169,6 +169,6 @@ def add_commands(command) -> None:
     p.add_argument("-O", "--option", action="append", metavar="KEY=VALUE",
                    help="an option for the target (repeatable), e.g. -O indent=4 for json; see --list")
     p.add_argument("--duration", type=duration_arg, metavar="STAT",
-                   help="the duration statistic of integer targets (cpsat): mean or p1..p99, e.g. p90")
+                   help="the duration statistic of integer targets (cpsat): mean or a percentile pNN, e.g. p90 or p99.5")
     p.add_argument("--format", choices=("text", "json"), default="text",
                    help="how targets with a summary (cpsat) print it: a table (default) or JSON")

@@ -104,7 +104,7 @@ def add_commands(command) -> None:
                    help="the model's jobs or projects sampled from its scenario (default auto: the scenario if no jobs)")
     p.add_argument("--scenario", metavar="NAME", help="which scenario to sample (default: the first)")
     p.add_argument("--durations", default="sample", metavar="STAT",
-                   help="sample (stochastic, default), or a statistic: mean or p1..p99 (deterministic)")
+                   help="sample (stochastic, default), or a statistic: mean or a percentile pNN such as p90 (deterministic)")
     p.add_argument("--time-limit", type=seconds_arg, default=10.0, metavar="S",
                    help="seconds per CP-SAT solve for --policy cpsat (default 10)")
     p.add_argument("-j", "--workers", type=workers_arg, default=1, metavar="K",

@@ -316,7 +316,7 @@ def add_commands(command) -> None:
     p.add_argument("--seed", type=seed_arg, default=0, metavar="N", help="random seed (default 0)")
     p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT",
                    help="which statistic of each duration distribution to schedule with: mean (default) or "
-                        "a percentile p1..p99, e.g. p90")
+                        "a percentile pNN, 0 < NN < 100, e.g. p90 or p99.5")
     p.add_argument("--objective", type=objective_arg, metavar="CRITERIA",
                    help="criteria to minimise in order, comma-separated: makespan, weighted_completion, travel "
                         "(default: the model's `objective`)")

@@ -87,9 +87,9 @@ class AssemblyEnv(gym.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {', '.join(self.metadata['render_modes'])} or None")
         if durations != "sample":
-            from spdl.backends.cpsat_target import check_duration
+            from spdl.distributions import check_statistic
 
-            check_duration(durations)
+            check_statistic(durations)
         if max_options < 1:
             raise ValueError("max_options must be at least 1")
         if visible is not None and visible < 1:

@@ -15,7 +15,6 @@ fields, and the fields consistent with each other. Read files with
 from __future__ import annotations
 
 import os
-import re
 from collections.abc import Mapping
 from typing import Any
 
@@ -23,24 +22,23 @@ from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator
 from pydantic_core import PydanticCustomError
 
 from spdl.diagnostics import SpdlError
+from spdl.distributions import STATISTIC, check_statistic
 from spdl.semantics.documents import JSON_SCHEMA, inconsistent, read_document
 
 #: the smallest tick accepted: below it durations in ticks overflow
 MIN_TICK = 1e-9
 #: the largest time in ticks: beyond it times are no longer exact integers in a float
 MAX_TICKS = 2.0**53
-#: ``mean`` or a percentile ``pNN`` (``p90``, ``p99.5``) strictly between 0 and 100
-DURATION = re.compile(r"mean|p(\d{1,2}(\.\d+)?)")
 
 _STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
 
 def check_duration(value: str) -> str:
-    """``value`` if it is a duration statistic the timing understands (``p0`` has no quantile)."""
-    match = DURATION.fullmatch(value)
-    if match is None or (match.group(1) is not None and float(match.group(1)) <= 0):
-        raise PydanticCustomError("duration", "must be `mean` or a percentile such as `p90`")
-    return value
+    """``value`` if it is a duration statistic (:data:`spdl.distributions.STATISTIC`: ``p0`` has no quantile)."""
+    try:
+        return check_statistic(value)
+    except ValueError:
+        raise PydanticCustomError("duration", "must be `mean` or a percentile such as `p90`") from None
 
 
 class ScheduledJob(BaseModel):
@@ -78,7 +76,7 @@ class Schedule(BaseModel):
     jobs: list[ScheduledJob] = Field(default_factory=list, description="the scheduled jobs")
     method: str | None = Field(None, description="how it was made: `cpsat`, `greedy`, `ect`, `random` or a user's name")
     duration: str = Field("mean", description="the duration statistic used: `mean` or a percentile `pNN` "
-                                              "such as `p90`", json_schema_extra={"pattern": f"^({DURATION.pattern})$"})
+                                              "such as `p90`", json_schema_extra={"pattern": f"^({STATISTIC.pattern})$"})
     gap: float | None = Field(None, description="(objective - lower_bound) / objective, when both are known", ge=0)
     stages: dict[str, float] | None = Field(None, description="the value of each criterion of the objective, in order "
                                                               "(a lexicographic objective has several)")
