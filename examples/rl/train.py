@@ -218,7 +218,7 @@ def evaluate(path: Path, projects: list[int]) -> list[float | None]:
     spec = meta["spec"]
     if spec["algo"] == "rule":
         makespans = evaluate_rule(meta["weights"], projects)
-    elif spec["algo"] == "distilled":
+    elif spec["algo"] in ("distilled", "finetuned"):  # a linear scorer: distilled, or fine-tuned by finetune.py
         from distill import evaluate_scorer
 
         makespans = evaluate_scorer(meta["weights"], projects, meta["features"])

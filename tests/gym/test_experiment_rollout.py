@@ -110,12 +110,58 @@ def test_extended_features_keep_the_base_columns():
     assert np.array_equal(ext[:, : len(distill.FEATURES)], base) and np.isfinite(ext).all()
 
 
-COMMITTED = sorted(p for p in RUNS.glob("*.json") if p.name.startswith(("rollout-", "distilled-")))
+def test_finetune_episodes_on_fastsim_are_the_envs():
+    """finetune.py plays whole episodes on FastSim with the project's true jobs: the env's makespans, and the
+    features of every state the env's scorer visits (the visible window only) bit for bit."""
+    import distill
+    import finetune
+    import rollout
+
+    from spdl.gym.simulate import run_episode
+
+    w = np.asarray(json.loads((RUNS / "distilled-dist-event-rollout-n128-h1-s0.json").read_text())["weights"])
+    env = rollout._env()
+    for seed in (1000, 1001):
+        ms = run_episode(env, distill.ScorerPolicy(w), seed=0, options={"project_seed": seed}).makespan
+        assert finetune.play(finetune.true_sim(env, seed), w) == ms
+        assert finetune.play(finetune.true_sim(env, seed), w, {}) == ms  # with the feature cache
+    env.reset(seed=0, options={"project_seed": 1002})
+    sim = finetune.true_sim(env, 1002)
+    env.reset(seed=0, options={"project_seed": 1002})
+    sim.settle()
+    K = env.options_per_slot
+    while True:
+        valid, phi = distill.decision(env)
+        acts = sim.actions()
+        assert [None if a == env.wait_action else divmod(a, K) for a in valid] == acts
+        assert np.array_equal(phi, distill.features(sim, acts, rollout.ect_action(sim)))
+        a = valid[int(np.argmax(phi @ w))]
+        sim.apply(acts[valid.index(a)])
+        _, _, terminated, _, info = env.step(a)
+        if terminated:
+            assert sim.end == info["makespan"] and not sim.queue
+            break
+
+
+def test_es_step_is_deterministic_for_a_seed():
+    import finetune
+
+    w = np.asarray(json.loads((RUNS / "distilled-dist-event-rollout-n128-h1-s0.json").read_text())["weights"])
+    steps = []
+    for _ in range(2):
+        g, info = finetune.es_step(w, np.random.default_rng([30_000, 5]), pairs=2, batch=2, sigma=0.2)
+        steps.append((g.tolist(), info))
+    assert steps[0] == steps[1] and np.isfinite(steps[0][0]).all()
+    assert all(s >= 1000 for s in steps[0][1]["seeds"])  # training projects, never the test projects 0..99
+
+
+COMMITTED = sorted(p for p in RUNS.glob("*.json") if p.name.startswith(("rollout-", "distilled-", "finetuned-")))
 
 
 @pytest.mark.parametrize("path", [p for p in COMMITTED if p.name.startswith("rollout-")][:1] +
-                         # one run of each distilled configuration (its seed 0)
-                         [p for p in COMMITTED if p.name.startswith("distilled-") and p.stem.endswith("-s0")],
+                         # one run of each distilled and fine-tuned configuration (its seed 0)
+                         [p for p in COMMITTED if p.name.startswith(("distilled-", "finetuned-"))
+                          and p.stem.endswith("-s0")],
                          ids=lambda p: p.stem)
 def test_evaluate_reproduces_a_committed_row(path, capsys):
     import train
