@@ -35,7 +35,7 @@ class GymOptions(BackendOptions):
                                      description="projected completion per option in the observation (default false)")
     visible: int | None = Field(None, ge=1, description="the visible window (default: the scenario's, or every job)")
     durations: str | None = Field(None, description="sample (default), mean or a percentile pNN (p90, p99.5)")
-    max_options: int | None = Field(None, ge=1, description="options per visible job in the action space (default 32)")
+    max_options: int | None = Field(None, ge=1, description="options per visible job in the action space (default: every option, as the dispatchers see them)")
     travel: bool | None = Field(None, description="whether robots travel (default: the scenario's travel, else true)")
 
 

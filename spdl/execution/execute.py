@@ -45,8 +45,6 @@ from spdl.semantics.simulator import Simulator
 
 POLICIES = ("replay", "replan", "ect", "greedy", "random", "mdp")
 PLANNED = ("replay", "replan")
-#: options per job a rule considers (the Gym env's action-space cap, so the rules act as in `spdl simulate`)
-RULE_OPTIONS = 32
 THRESHOLD = re.compile(r"\s*(\d+(\.\d*)?|\.\d+)\s*(%?)\s*")
 
 
@@ -158,7 +156,7 @@ class RuleRunner:
         self.sim = Simulator(self.model, "sample", commit=context.options.commit)
         self.specs = self.sim.job_specs(self.model, {})
         self.rule = make_rule(context.policy, context.seed)
-        self.limit = max(1, min(RULE_OPTIONS, max((len(s.options) for s in self.specs), default=1)))
+        self.limit = self.sim.instance.max_options  # every option, as `spdl solve` and the gym env offer
         self.keep = context.options.keep_schedule
 
     def __call__(self, item: tuple[int, int]) -> Episode:
@@ -251,7 +249,7 @@ class PlanRunner:
             nxt = sim.next_event()
             if nxt is None:
                 fallback = self.ect.choose(sim, lambda j, k: sim.startable(j, sim.jobs[j].options[k]),
-                                           RULE_OPTIONS, False)
+                                           sim.instance.max_options, False)
                 if fallback is None:
                     episode.stuck = sim.deadlock_reason()
                     break

@@ -26,8 +26,6 @@ from spdl.semantics.simulator import JobSpec, Simulator, job_type
 JOBS = ("auto", "model", "scenario")
 QUERIES = ("step", "event")
 OBSERVATIONS = ("dict", "flat")
-#: options (plan x robots) per visible job in the action space, unless ``max_options`` says otherwise
-MAX_OPTIONS = 32
 
 
 def load_model(model: ir.Model | str | Path) -> ir.Model:
@@ -62,6 +60,8 @@ class AssemblyEnv(gym.Env):
     * ``durations``: ``"sample"`` (stochastic, default) or a statistic ``"mean"`` / ``"pNN"``
       (deterministic, equal to :class:`spdl.semantics.timing.Timing`'s);
     * ``travel``: override whether robots travel (default: the scenario's ``travel``, else yes);
+    * ``max_options``: options (plan x robots) per visible job in the action space (default: every option,
+      so a dispatcher here sees what ``spdl solve`` and ``spdl execute`` see; a cap offers each job's first);
     * ``commit``: ``"idle"`` (default: robots idle now, jobs whose predecessors are done — the online
       view, the paper's) or ``"early"`` (robots committed ahead while still busy, jobs whose
       predecessors are assigned — CP-SAT's and the MDP's view; a CP-SAT schedule replays exactly).
@@ -73,7 +73,7 @@ class AssemblyEnv(gym.Env):
                  query: str = "step", observation: str = "dict", reward: str | Callable = "base",
                  distances: bool = True, invalid_action_penalty: float = 1.0, max_steps: int | None = None,
                  render_mode: str | None = None, visible: int | None = None, durations: str = "sample",
-                 max_options: int = MAX_OPTIONS, projections: bool = False, reward_scale: float = 1.0,
+                 max_options: int | None = None, projections: bool = False, reward_scale: float = 1.0,
                  travel: bool | None = None, commit: str = "idle"):
         super().__init__()
         if jobs not in JOBS:
@@ -90,7 +90,7 @@ class AssemblyEnv(gym.Env):
             from spdl.distributions import check_statistic
 
             check_statistic(durations)
-        if max_options < 1:
+        if max_options is not None and max_options < 1:
             raise ValueError("max_options must be at least 1")
         if visible is not None and visible < 1:
             raise ValueError("the visible window must hold at least one job")
@@ -160,7 +160,8 @@ class AssemblyEnv(gym.Env):
             regions = []
         self.type_index = {t: i for i, t in enumerate(self.types)}
         most = max((len(o) for o in option_lists), default=1)
-        self.options_per_slot = max(1, min(max_options, most))
+        # every option by default, so that a rule here sees what it sees in `spdl solve` and `spdl execute`
+        self.options_per_slot = max(1, most if max_options is None else min(max_options, most))
         self.options_capped = most > self.options_per_slot
         if self.options_capped:
             warnings.warn(f"some jobs have {most} options (plan x robots); the action space offers the first "

@@ -141,3 +141,25 @@ def test_paper_projects_same_rule_same_window_same_makespan():
             episode = run_episode(env, make_policy(method, seed=seed), seed=seed, options={"project": project})
             assert episode.makespan == offline.makespan, (seed, method)
             assert verify(project, offline) == []
+
+
+def test_a_rule_sees_every_option_offline_in_the_env_and_in_execute():
+    """Eight robots and a two-robot plan: 56 options per job, the fast robots' last in the enumeration. The
+    env once offered the first 32 and `spdl execute` considered 32 (ECT 35 s against `spdl solve -m ect`'s
+    23 s); every consumer of a rule now sees every option, and the three agree."""
+    from spdl.execution.execute import execute
+
+    robots = "\n".join(f"robot r{i} {{ at = ({(i * 7) % 10}, {(i * 3) % 10}); speed = 1 m/s; "
+                       f"can a = {10 - i} s; can b = {3 + i} s; }}" for i in range(8))
+    jobs = "\n".join(f"job j{j} {{ at = ({(j * 5) % 10}, {(j * 4) % 10}); plan {{ a, b }} }}" for j in range(10))
+    model = spdl.loads("operation a, b;\n" + robots + "\n" + jobs)
+    env = env_for(model, "idle")
+    assert env.options_per_slot == 56 and not env.options_capped
+    for method in METHODS:
+        offline = dispatch(model, method, seed=3)
+        episode = run_episode(env_for(model, "idle"), make_policy(method, seed=3), seed=3)
+        (executed,) = execute(model, [method], 1, seed=3)
+        assert episode.makespan == offline.makespan, method
+        if method != "random":  # execute draws its own seed per episode
+            assert executed.makespans == [offline.makespan], method
+    assert dispatch(model, "ect").makespan == 23
