@@ -123,7 +123,7 @@ class MdpPolicy:
                 loc = p.instance.locations._ids[key]
             robots[name] = {"status": "idle", "at": loc}
         jobs = {name: {"status": "done" if name in done else "waiting"} for name in p.jobs}
-        clock = min(p.instance.ticks(snapshot.time), p.clock_cap)
+        clock = min(p.instance.timing.earliest(snapshot.time), p.clock_cap)
         return encode(p, {"clock": clock, "jobs": jobs, "robots": robots})
 
     def what_now(self, snapshot) -> tuple[list[dict], str]:

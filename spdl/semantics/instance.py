@@ -28,7 +28,6 @@ state, a travel time, an energy use or a job's options on its own.
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -159,7 +158,7 @@ class Instance:
         for i, r in enumerate(self.robot_objs):
             rs = state.get(r.name, ir.RobotState())
             capacity = rs.energy if rs.energy is not None else r.energy_capacity
-            starts.append(RobotStart(i, r.name, rs.available, self.timing.ticks(rs.busy_until),
+            starts.append(RobotStart(i, r.name, rs.available, self.timing.earliest(rs.busy_until),
                                      self.locations.id(rs.location or r.location), capacity))
         self.robots: tuple[RobotStart, ...] = tuple(starts)
         #: indices of the robots that are not down
@@ -241,7 +240,7 @@ class Instance:
         return ticks * self.tick
 
     def deadline_ticks(self, deadline: float | None) -> int | None:
-        return None if deadline is None else int(math.floor(deadline / self.tick + 1e-9))
+        return None if deadline is None else self.timing.latest(deadline)
 
     # ------------------------------------------------------------------ options
     def carriers(self, target: ir.Job | ir.Template, operation: str) -> set[str]:
@@ -328,7 +327,7 @@ class Instance:
                 if key is not None:
                     self._option_cache[("job", key)] = cached
             options, capped = cached
-            spec = JobSpec(i, job.name, None, start, end, self.timing.ticks(job.release), job.plans, options,
+            spec = JobSpec(i, job.name, None, start, end, self.timing.earliest(job.release), job.plans, options,
                            carry=carry, deadline=self.deadline_ticks(job.deadline), slots=slots, capped=capped)
             spec.preds = [index[p] for p in graph.predecessors(job.name) if p in index]
             spec.succs = [index[s] for s in graph.successors(job.name) if s in index]

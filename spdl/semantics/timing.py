@@ -4,7 +4,9 @@ Durations are a statistic of each (robot, operation) distribution — the mean b
 default or a quantile — plus, in a move job, the time to carry the component
 from its start to its goal at the robot's speed, rounded to the nearest tick (at least one tick when
 positive); travel times are rounded *up* so a schedule feasible in ticks is
-feasible in continuous time. The largest rounding is reported.
+feasible in continuous time, and so are the times that bound a start: a release, a robot's
+busy-until and a snapshot's time become the first tick at or after them (:meth:`Timing.earliest`), a
+deadline the last tick at or before it (:meth:`Timing.latest`). The largest rounding is reported.
 """
 
 from __future__ import annotations
@@ -85,6 +87,14 @@ class Timing:
     def ticks(self, time: float) -> int:
         """A model time converted to ticks (rounded to the nearest)."""
         return int(round(time / self.tick))
+
+    def earliest(self, time: float) -> int:
+        """The first tick at or after ``time``: what a release or a busy-until becomes (nothing starts earlier)."""
+        return int(math.ceil(time / self.tick - 1e-9))
+
+    def latest(self, time: float) -> int:
+        """The last tick at or before ``time``: what a deadline becomes (nothing ends later)."""
+        return int(math.floor(time / self.tick + 1e-9))
 
     def time(self, ticks: int) -> float:
         return ticks * self.tick

@@ -67,3 +67,32 @@ def test_bad_snapshots_are_refused(model):
         with pytest.raises(spdl.SpdlError) as info:
             apply_snapshot(model, Snapshot.model_validate(bad))
         assert info.value.diagnostics[0].code == "E701"
+
+
+def test_a_time_between_ticks_bounds_a_start_from_below():
+    """A job in progress until 12.5 s (tick 1 s) released its successor at tick 12, rounded to the nearest:
+    the dispatchers and CP-SAT started it at 12 s and `spdl verify` refused their schedules. Releases and
+    busy-until times now become the first tick at or after them, deadlines the last at or before."""
+    from spdl.scheduling.dispatch import dispatch
+
+    model = spdl.loads("""
+    operation a;
+    robot r0 { at = (4, 2); speed = 2 m/s; can a = 3 s; }
+    robot r1 { at = (4, 3); speed = 1 m/s; can a = 3 s; }
+    job j0 { at = (4, 0); plan { a } }
+    job j1 { at = (2, 1); plan { a } }
+    job j2 { at = (3, 3); plan { a } }
+    job j3 { at = (1, 1); release = 2.5 s; deadline = 20.5 s; plan { a } }
+    precedence j0 -> j2;
+    """)
+    rest = apply_snapshot(model, Snapshot.model_validate(
+        {"time": 7.5, "done": ["j1"], "in_progress": [{"job": "j0", "robots": ["r1"], "until": 12.5}]}))
+    for schedule in (dispatch(rest, "ect"), dispatch(rest, "greedy"), solve(rest, FAST)):
+        assert verify(rest, schedule) == []
+        starts = {e.job: e.start for e in schedule.jobs}
+        assert starts["j2"] >= 13 and starts["j3"] >= 8
+        assert all(e.start >= 13 for e in schedule.jobs if "r1" in e.robots.values())
+    from spdl.semantics.timing import Timing
+
+    timing = Timing(model)
+    assert (timing.earliest(12.5), timing.earliest(12.0), timing.latest(20.5), timing.latest(20.0)) == (13, 12, 20, 20)
