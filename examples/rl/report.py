@@ -37,8 +37,11 @@ ALGO_NAMES = {"ppo": "PPO", "maskppo": "MaskablePPO", "a2c": "A2C", "ddpg": "DDP
               "rule": "learned rule (CEM)"}
 
 
-#: results that are not training runs (no curve, no env steps): the rollout planner and the policy distilled from it
-PLANNERS = ("rollout", "distilled")
+#: results that are not training runs (no curve, no env steps): the rollout planner, the policy distilled from it
+#: and that policy fine-tuned on the makespan (finetune.py)
+PLANNERS = ("rollout", "distilled", "finetuned")
+#: the order of their rows
+_PLANNER_ORDER = {"rollout": 0, "distilled": 1, "finetuned": 2}
 
 
 def interval(values) -> tuple[float, float]:
@@ -207,7 +210,7 @@ def report() -> None:
             json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score")) + (
             len(r.get("features", ())), json.dumps([r.get("teacher", {}).get(k) for k in ("samples", "horizon")] +
                                                    [r.get(k) for k in ("iterations", "projects_per_round")]))
-            ).items(), key=lambda kv: (kv[0][0] != "rollout", kv[0][4], json.loads(kv[0][5])[2] or 0,
+            ).items(), key=lambda kv: (_PLANNER_ORDER[kv[0][0]], kv[0][4], json.loads(kv[0][5])[2] or 0,
                                       -(json.loads(kv[0][5])[1] or 0))):  # the planner, then the scorers as run
         if not ect_d:
             break
@@ -226,6 +229,22 @@ def report() -> None:
                             f"--out examples/rl/results/runs/{members[0]['name'].rsplit('-s', 1)[0]}-sS.json` "
                             f"(S = {seeds}); re-evaluate: `python examples/rl/train.py evaluate "
                             f"examples/rl/results/runs/{members[0]['name']}.json --projects 0..99`")
+        elif key[0] == "finetuned":
+            r0 = members[0]
+            b, t = r0["budget"], r0["teacher"]
+            what = (f"learned: the distilled scorer (teacher {t['samples']} samples, horizon {t['horizon']}) fine-tuned on the "
+                    f"makespan: antithetic ES with common random numbers, {b['iterations']} iterations x "
+                    f"{b['pairs']} pairs x {b['batch']} training projects, sigma {b['sigma']:g}, Adam {b['lr']:g} "
+                    f"({b['episodes']} episodes per seed); kept by {b['validation_projects']} validation projects, "
+                    f"paired with the start: iteration {', '.join(str(r['kept_iteration']) for r in members)} "
+                    "(-1: the start)")
+            took = f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min (+ the distillation)"
+            commands.append(f"* fine-tuned scorer: `python examples/rl/finetune.py --start examples/rl/results/runs/"
+                            f"{r0['start']['run'].rsplit('-s', 1)[0]}-sS.json --seed S --iterations {b['iterations']} "
+                            f"--pairs {b['pairs']} --batch {b['batch']} --sigma {b['sigma']:g} --lr {b['lr']:g} "
+                            f"--validation {b['validation_projects']} --val-every {b['val_every']} --workers "
+                            f"{b['workers']}` (S = {seeds}); re-evaluate: `python examples/rl/train.py evaluate "
+                            f"examples/rl/results/runs/{r0['name']}.json --projects 0..99`")
         else:
             r0 = members[0]
             t = r0["teacher"]
@@ -273,8 +292,11 @@ def report() -> None:
                f"(100 test projects each), {sum(r['seconds'] for r in planners if r['spec']['algo'] == 'rollout') / 60:.0f}"
                f" min in all; {sum(1 for r in planners if r['spec']['algo'] == 'distilled')} distillations (teacher "
                f"labels, fits, validation; test evaluation not included), "
-               f"{sum(r['seconds'] for r in planners if r['spec']['algo'] == 'distilled') / 60:.0f} min in all "
-               f"(one run at a time, at most 2 processes, `nice -n 19`, on a machine busy with another engineer's benchmarks).")]
+               f"{sum(r['seconds'] for r in planners if r['spec']['algo'] == 'distilled') / 60:.0f} min in all"
+               + (f"; {sum(1 for r in planners if r['spec']['algo'] == 'finetuned')} fine-tunings (test evaluation not "
+                  f"included), {sum(r['seconds'] for r in planners if r['spec']['algo'] == 'finetuned') / 60:.0f} min "
+                  "in all" if any(r["spec"]["algo"] == "finetuned" for r in planners) else "") + " "
+               "(one run at a time, at most 2 processes, `nice -n 19`, the fine-tunings `nice -n 10`, on a machine busy with another engineer's benchmarks).")]
     blocks = {"budget": budget, "baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
               "learned": learned, "state": state, "long": longer}
     text = DOC.read_text(encoding="utf-8")
