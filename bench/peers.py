@@ -150,25 +150,30 @@ def pyjobshop(instance: Instance, seconds: float, workers: int, solver: str) -> 
     return [[j for _, j in sorted(rows)] for rows in per_robot]
 
 
-def paper(seeds: int, seconds: float, workers: int, peers: list[str]) -> dict:
-    rows: dict[str, list[float]] = {"spdl": [], "spdl bound": []}
+def paper(seeds: int, seconds: float, workers: int, peers: list[str], peer_seconds: float | None = None,
+          with_spdl: bool = True) -> dict:
+    """spdl and the peers on the paper's projects; the peers get ``peer_seconds`` when given (a longer budget
+    asks whether more time closes the gap), spdl ``seconds``."""
+    peer_seconds = seconds if peer_seconds is None else peer_seconds
+    rows: dict[str, list[float]] = {"spdl": [], "spdl bound": []} if with_spdl else {}
     for name in peers:
         rows[name] = []
     for seed in range(seeds):
         p = project(seed)
-        schedule = solve(p, Options(time_limit=seconds, workers=workers, seed=seed))
-        assert not verify(p, schedule), "spdl's schedule fails the checker"
-        rows["spdl"].append(schedule.makespan)
-        rows["spdl bound"].append(schedule.lower_bound or 0.0)
+        if with_spdl:
+            schedule = solve(p, Options(time_limit=seconds, workers=workers, seed=seed))
+            assert not verify(p, schedule), "spdl's schedule fails the checker"
+            rows["spdl"].append(schedule.makespan)
+            rows["spdl bound"].append(schedule.lower_bound or 0.0)
         instance = Instance(p)
         for name in peers:
             try:
                 if name == "routing":
-                    seqs = routing(instance, seconds)
+                    seqs = routing(instance, peer_seconds)
                 elif name == "pyjobshop-ortools":
-                    seqs = pyjobshop(instance, seconds, workers, "ortools")
+                    seqs = pyjobshop(instance, peer_seconds, workers, "ortools")
                 elif name == "cpo":
-                    seqs = pyjobshop(instance, seconds, workers, "cpoptimizer")
+                    seqs = pyjobshop(instance, peer_seconds, workers, "cpoptimizer")
                 else:
                     raise ValueError(name)
             except (ImportError, RuntimeError) as error:
@@ -179,7 +184,8 @@ def paper(seeds: int, seconds: float, workers: int, peers: list[str]) -> dict:
             violations = verify(p, s)
             rows[name].append(s.makespan if not violations else float("nan"))
         print(f"  seed {seed:2d}: " + "  ".join(f"{k} {v[-1]:g}" for k, v in rows.items()), flush=True)
-    print(f"\nThe paper's projects: {seeds} seeds, {seconds:g} s, {workers} workers")
+    budget = f"{seconds:g} s" if peer_seconds == seconds else f"spdl {seconds:g} s, peers {peer_seconds:g} s"
+    print(f"\nThe paper's projects: {seeds} seeds, {budget}, {workers} workers")
     summary = {}
     for name, values in rows.items():
         found = [v for v in values if v == v]  # NaN: the peer found no schedule in time
@@ -187,7 +193,7 @@ def paper(seeds: int, seconds: float, workers: int, peers: list[str]) -> dict:
         summary[name] = mean
         spread = statistics.pstdev(found) if found else float("nan")
         print(f"{name:<20} mean {mean:8.2f}  std {spread:6.2f}  ({len(found)}/{len(values)} solved)")
-    for name in peers:
+    for name in peers if with_spdl else []:
         if summary.get(name) == summary.get(name):  # not NaN
             print(f"spdl / {name}: {summary['spdl'] / summary[name]:.3f}")
     return summary
@@ -274,13 +280,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=None)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--peers", default="routing,pyjobshop-ortools,cpo")
+    parser.add_argument("--peer-seconds", type=float, default=None, help="paper: the peers' budget (default --seconds)")
+    parser.add_argument("--no-spdl", action="store_true", help="paper: run the peers only")
     parser.add_argument("--sizes", default="100,1000,5000,10000")
     parser.add_argument("--no-routing", action="store_true")
     parser.add_argument("--data", default=str(ROOT / "bench" / "data"),
                         help="jobshop: a directory of OR-Library .txt files (and optima.json: name -> optimum)")
     args = parser.parse_args(argv)
     if args.what == "paper":
-        paper(args.seeds, args.seconds or 10.0, args.workers, [p for p in args.peers.split(",") if p])
+        paper(args.seeds, args.seconds or 10.0, args.workers, [p for p in args.peers.split(",") if p],
+              args.peer_seconds, not args.no_spdl)
     elif args.what == "jobshop":
         jobshop(args.workers, Path(args.data), "pyjobshop-ortools" in args.peers)
     else:
