@@ -217,26 +217,43 @@ def pyjobshop_proof(instance: Instance, seconds: float, workers: int) -> tuple[s
     return str(result.status.value if hasattr(result.status, "value") else result.status), result.objective, result.runtime
 
 
-def jobshop(workers: int, data: Path, with_peer: bool) -> None:
+def jobshop(workers: int, data: Path, with_peer: bool, repeat: int = 1) -> None:
+    """Each OR-Library instance imported and proven by spdl and by PyJobShop on OR-Tools, ``repeat`` times each
+    (alternating, spdl with seeds 0..repeat-1): a multi-worker CP-SAT's time to proof varies about 2x from run
+    to run, so the rule (spdl within 1.5x PyJobShop's time plus 0.5 s) is judged on the medians."""
     from spdl.lang.importers import import_file
 
     optima = {}
     if (data / "optima.json").exists():
         optima = json.loads((data / "optima.json").read_text())
     print(f"{'instance':<8} {'optimum':>7} {'spdl':>6} {'status':<8} {'solve s':>8} {'pyjobshop-ortools':>18} {'s':>7} "
-          f"{'ratio':>6}", flush=True)
+          f"{'ratio':>6}" + ("   spdl s (all)   peer s (all)" if repeat > 1 else ""), flush=True)
     for name in sorted(data.glob("*.txt")):
         model = spdl.loads(import_file(name))
-        schedule = solve(model, Options(time_limit=120, workers=workers))
-        assert not verify(model, schedule)
+        ours: list[float] = []
+        theirs: list[float] = []
+        statuses = set()
         peer = ("-", float("nan"), float("nan"))
-        if with_peer:
-            with contextlib.suppress(ImportError):
-                peer = pyjobshop_proof(Instance(model), 120, workers)
-        limit = 1.5 * peer[2] + 0.5
-        print(f"{name.stem:<8} {optima.get(name.stem, '?'):>7} {schedule.makespan:>6g} {schedule.status:<8} "
-              f"{schedule.solve_seconds:>8.2f} {peer[0] + ' ' + format(peer[1], 'g'):>18} {peer[2]:>7.2f} "
-              f"{'ok' if schedule.status == 'optimal' and schedule.solve_seconds <= limit else 'MISSED':>6}", flush=True)
+        for seed in range(repeat):
+            schedule = solve(model, Options(time_limit=120, workers=workers, seed=seed))
+            assert not verify(model, schedule)
+            statuses.add(schedule.status)
+            ours.append(float(schedule.solve_seconds or 0.0))
+            if with_peer:
+                with contextlib.suppress(ImportError):
+                    peer = pyjobshop_proof(Instance(model), 120, workers)
+                    theirs.append(peer[2])
+        mine = statistics.median(ours)
+        other = statistics.median(theirs) if theirs else float("nan")
+        limit = 1.5 * other + 0.5
+        proven = statuses == {"optimal"}
+        line = (f"{name.stem:<8} {optima.get(name.stem, '?'):>7} {schedule.makespan:>6g} "
+                f"{'optimal' if proven else '/'.join(sorted(statuses)):<8} {mine:>8.2f} "
+                f"{peer[0] + ' ' + format(peer[1], 'g'):>18} {other:>7.2f} "
+                f"{'ok' if proven and mine <= limit else 'MISSED':>6}")
+        if repeat > 1:
+            line += f"   {' '.join(f'{t:.2f}' for t in ours)}   {' '.join(f'{t:.2f}' for t in theirs)}"
+        print(line, flush=True)
 
 
 def _scale_one(jobs: int, seconds: float, workers: int) -> dict:
@@ -282,6 +299,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--peers", default="routing,pyjobshop-ortools,cpo")
     parser.add_argument("--peer-seconds", type=float, default=None, help="paper: the peers' budget (default --seconds)")
     parser.add_argument("--no-spdl", action="store_true", help="paper: run the peers only")
+    parser.add_argument("--repeat", type=int, default=1, help="jobshop: solves per instance and solver (medians)")
     parser.add_argument("--sizes", default="100,1000,5000,10000")
     parser.add_argument("--no-routing", action="store_true")
     parser.add_argument("--data", default=str(ROOT / "bench" / "data"),
@@ -291,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         paper(args.seeds, args.seconds or 10.0, args.workers, [p for p in args.peers.split(",") if p],
               args.peer_seconds, not args.no_spdl)
     elif args.what == "jobshop":
-        jobshop(args.workers, Path(args.data), "pyjobshop-ortools" in args.peers)
+        jobshop(args.workers, Path(args.data), "pyjobshop-ortools" in args.peers, args.repeat)
     else:
         scale([int(x) for x in args.sizes.split(",")], args.seconds or 60.0, args.workers, not args.no_routing)
     return 0
