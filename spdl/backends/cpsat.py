@@ -794,10 +794,10 @@ def objective_value(model: ir.Model, schedule: Schedule, criterion: str, instanc
     return total * instance.tick
 
 
-def _read(c: Compiled, solver: cp_model.CpSolver) -> dict:
+def solution_jobs(c: Compiled, solver: cp_model.CpSolver) -> list[ScheduledJob]:
+    """The solver's solution as schedule entries (each job's plan, robots, start and end), by start."""
     timing = c.timing
     entries = []
-    hints = []
     for job in c.jobs:
         plan = next(p for p in job.plans if solver.boolean_value(c.plan_var[(job.name, p.name)]))
         keys = operation_keys([op.operation for op in plan.operations])
@@ -807,11 +807,18 @@ def _read(c: Compiled, solver: cp_model.CpSolver) -> dict:
                                if jn == job.name and pn == plan.name and kk == k and solver.boolean_value(y))
         s, e = solver.value(c.start[job.name]), solver.value(c.end[job.name])
         entries.append(ScheduledJob(job=job.name, plan=plan.name, start=timing.time(s), end=timing.time(e), robots=robots))
+    entries.sort(key=lambda e: (e.start, e.job))
+    return entries
+
+
+def _read(c: Compiled, solver: cp_model.CpSolver) -> dict:
+    """The solution's entries, makespan and every variable's value (the hints of the next stage)."""
+    entries = solution_jobs(c, solver)
+    hints = []
     for var in list(c.start.values()) + list(c.end.values()) + list(c.dur.values()) + [c.makespan]:
         hints.append((var, solver.value(var)))
     for var in list(c.plan_var.values()) + list(c.assign.values()):
         hints.append((var, solver.boolean_value(var)))
-    entries.sort(key=lambda e: (e.start, e.job))
     return {"jobs": entries, "makespan": max((e.end for e in entries), default=0.0), "hints": hints}
 
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from spdl import ir
 from spdl.scheduling.follow import ScheduleOrder
-from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
+from spdl.scheduling.schedule import Schedule
 from spdl.scheduling.verify import verify
 from spdl.semantics.simulator import Simulator
 
@@ -174,18 +174,9 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
 
 def _read(c, solver, statistic: str) -> Schedule:
     """The solution as a schedule (every job's plan, robots, start and end)."""
-    timing = c.timing
-    entries = []
-    for job in c.jobs:
-        chosen = next(p for p in job.plans if solver.boolean_value(c.plan_var[(job.name, p.name)]))
-        keys = operation_keys([op.operation for op in chosen.operations])
-        robots = {}
-        for k, key in enumerate(keys):
-            robots[key] = next(r for (jn, pn, kk, r), y in c.assign.items()
-                               if jn == job.name and pn == chosen.name and kk == k and solver.boolean_value(y))
-        entries.append(ScheduledJob(job=job.name, plan=chosen.name, start=timing.time(solver.value(c.start[job.name])),
-                                    end=timing.time(solver.value(c.end[job.name])), robots=robots))
-    entries.sort(key=lambda e: (e.start, e.job))
+    from spdl.backends.cpsat import solution_jobs
+
+    entries = solution_jobs(c, solver)
     makespan = max((e.end for e in entries), default=0.0)
-    return Schedule(status="feasible", objective=makespan, makespan=makespan, tick=timing.tick, jobs=entries,
+    return Schedule(status="feasible", objective=makespan, makespan=makespan, tick=c.timing.tick, jobs=entries,
                     method="cpsat", duration=statistic)
