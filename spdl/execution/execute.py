@@ -39,7 +39,7 @@ from spdl.diagnostics import SpdlError
 from spdl.execution import executor
 from spdl.execution.plan import Justified, PlanBroken, PlanFollower, left_justify, plan, restrict
 from spdl.execution.stats import summarize
-from spdl.scheduling.rules import ECTRule, make_rule
+from spdl.scheduling.rules import ECTRule, make_rule, play
 from spdl.scheduling.schedule import Schedule
 from spdl.semantics.simulator import Simulator
 
@@ -165,21 +165,9 @@ class RuleRunner:
         sim, rule, limit = self.sim, self.rule, self.limit
         sim.load(self.specs, max(1, len(self.specs)), np.random.default_rng(seed))
         rule.reset(seed)
-        idle = 0
-
-        def valid(j: int, k: int) -> bool:
-            return sim.startable(j, sim.jobs[j].options[k], idle)
-
-        while not sim.finished:
-            idle = sim.idle_bits()
-            nxt = sim.next_event()
-            choice = rule.choose(sim, valid, limit, nxt is not None)
-            if choice is not None:
-                sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
-                continue
-            if nxt is None:
-                return Episode(index, seed, None, stuck=sim.deadlock_reason(), seconds=time.perf_counter() - started)
-            sim.advance_to(nxt)
+        stuck = play(sim, rule, limit)
+        if stuck is not None:
+            return Episode(index, seed, None, stuck=stuck, seconds=time.perf_counter() - started)
         return Episode(index, seed, sim.makespan() * sim.tick, seconds=time.perf_counter() - started,
                        schedule=sim.schedule(rule.name) if self.keep else None)
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
-from spdl.scheduling.rules import RULES, make_rule
+from spdl.scheduling.rules import RULES, make_rule, play
 from spdl.scheduling.schedule import Schedule
 from spdl.semantics.instance import Instance
 from spdl.semantics.simulator import Simulator
@@ -64,22 +64,8 @@ def dispatch(model: ir.Model, method: str = "ect", timing: Timing | None = None,
         raise DispatchError(f"{method}: {error.diagnostics[0].message}") from None
     rule = make_rule(method, seed)
     rule.reset(seed)
-    limit = instance.max_options
-    idle = 0
-
-    def valid(j: int, k: int) -> bool:
-        return sim.startable(j, sim.jobs[j].options[k], idle)
-
-    while not sim.finished:
-        idle = sim.idle_bits()
-        nxt = sim.next_event()
-        choice = rule.choose(sim, valid, limit, nxt is not None)
-        if choice is not None:
-            j, k = choice
-            sim.assign(j, sim.jobs[j].options[k])
-            continue
-        if nxt is None:
-            raise DispatchError(f"{method}: {sim.deadlock_reason()}")
-        sim.advance_to(nxt)
+    stuck = play(sim, rule, instance.max_options)
+    if stuck is not None:
+        raise DispatchError(f"{method}: {stuck}")
     schedule = sim.schedule(method)
     return schedule.model_copy(update={"status": "heuristic", "duration": statistic})

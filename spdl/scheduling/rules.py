@@ -48,6 +48,29 @@ class Rule(Protocol):
     def choose(self, sim: Simulator, valid: Valid, limit: int, can_wait: bool) -> Decision: ...
 
 
+def play(sim: Simulator, rule: Rule, limit: int) -> str | None:
+    """Play ``rule`` on the loaded ``sim`` to the end: ``None``, or why it deadlocked. The one dispatch loop
+    (``spdl solve -m RULE``, ``spdl execute -p RULE``; the Gym env asks the same rule one decision at a time):
+    at each decision the rule picks among the options of at most ``limit`` per job that may start now, or
+    waits for the next event."""
+    idle = 0
+
+    def valid(j: int, k: int) -> bool:
+        return sim.startable(j, sim.jobs[j].options[k], idle)
+
+    while not sim.finished:
+        idle = sim.idle_bits()
+        nxt = sim.next_event()
+        choice = rule.choose(sim, valid, limit, nxt is not None)
+        if choice is not None:
+            sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
+            continue
+        if nxt is None:
+            return sim.deadlock_reason()
+        sim.advance_to(nxt)
+    return None
+
+
 def candidates(sim: Simulator, valid: Valid, limit: int) -> list[tuple[int, int, int]]:
     """Every possible assignment now: (queue slot, job, option index)."""
     out = []
