@@ -107,6 +107,63 @@ def makespans(seeds: list[int], cands: list[np.ndarray], pool=None) -> np.ndarra
     return np.asarray(rows, dtype=float).T
 
 
+def _sampled(args: tuple) -> tuple[int, list[tuple[int, list[float]]]]:
+    """One project for REINFORCE (a worker's task): the greedy scorer's makespan (the baseline) and ``k``
+    episodes of the softmax policy ``exp(w . phi / tau)``, each with its makespan and score function."""
+    global _ENV
+    from rollout import _env
+
+    if _ENV is None:
+        _ENV = _env()
+    seed, w, k, tau, sample_seed = args
+    w = np.asarray(w, dtype=float)
+    start = true_sim(_ENV, seed)
+    cache: dict = {}
+    greedy = play(start, w, cache)
+    rng = np.random.default_rng(sample_seed)
+    out = []
+    for _ in range(k):
+        sim = start.copy()
+        sim.settle()
+        grad = np.zeros(len(w))
+        while sim.queue:
+            acts = sim.actions()
+            if len(acts) > 1:
+                key = _key(sim)
+                phi = cache.get(key)
+                if phi is None:
+                    phi = cache[key] = features(sim, acts, ect_action(sim))
+                z = phi @ w / tau
+                p = np.exp(z - z.max())
+                p /= p.sum()
+                i = int(rng.choice(len(acts), p=p))
+                grad += (phi[i] - p @ phi) / tau
+                a = acts[i]
+            else:
+                a = acts[0]
+            sim.apply(a)
+        out.append((sim.end, grad.tolist()))
+    return greedy, out
+
+
+def reinforce_step(w: np.ndarray, rng: np.random.Generator, samples: int, batch: int, tau: float, pool=None
+                   ) -> tuple[np.ndarray, dict]:
+    """REINFORCE on the softmax scorer, the greedy scorer's makespan on the same project as the baseline:
+    the gradient of the sampled policy's mean makespan (a pilot against ``es_step``)."""
+    seeds = [int(s) for s in rng.integers(1000, 2**31 - 1, size=batch)]
+    tasks = [(s, list(map(float, w)), samples, tau, int(rng.integers(2**31))) for s in seeds]
+    rows = list(pool.map(_sampled, tasks, chunksize=1)) if pool is not None else [_sampled(t) for t in tasks]
+    g = np.zeros(len(w))
+    sampled, greedy = [], []
+    for base, eps in rows:
+        greedy.append(base)
+        for m, sf in eps:
+            g += (m - base) * np.asarray(sf)
+            sampled.append(m)
+    g /= len(sampled)
+    return g, {"plus": sampled, "minus": greedy, "seeds": seeds}
+
+
 class Adam:
     """Adam on a minimisation gradient (why: the ES estimates' scale varies between iterations)."""
 
@@ -137,7 +194,7 @@ def es_step(w: np.ndarray, rng: np.random.Generator, pairs: int, batch: int, sig
 
 
 def run(start: np.ndarray, seed: int, iterations: int, pairs: int, batch: int, sigma: float, lr: float,
-        validation: int, val_every: int, workers: int = 1, log=print) -> dict:
+        validation: int, val_every: int, workers: int = 1, log=print, method: str = "es", tau: float = 0.5) -> dict:
     """The fine-tuning loop (module docstring); returns the kept weights and the history."""
     from concurrent.futures import ProcessPoolExecutor
 
@@ -156,7 +213,10 @@ def run(start: np.ndarray, seed: int, iterations: int, pairs: int, batch: int, s
                     "seconds": round(time.perf_counter() - started, 1)}]
         log(f"start: validation {base.mean():.2f} on {validation} projects")
         for it in range(iterations):
-            g, info = es_step(w, rng, pairs, batch, sigma, pool)
+            if method == "es":
+                g, info = es_step(w, rng, pairs, batch, sigma, pool)
+            else:  # pairs: sampled episodes per project
+                g, info = reinforce_step(w, rng, pairs, batch, tau, pool)
             w = w + opt.step(g)
             w *= norm / np.linalg.norm(w)
             row = {"iteration": it, "pairs_mean": float(np.mean(info["plus"] + info["minus"])),
@@ -178,9 +238,11 @@ def run(start: np.ndarray, seed: int, iterations: int, pairs: int, batch: int, s
     return {"weights": best["weights"], "kept_iteration": best["iteration"], "validation": best["validation"],
             "validation_start": float(base.mean()), "history": history,
             "seconds": round(time.perf_counter() - started, 1),
-            "budget": {"iterations": iterations, "pairs": pairs, "batch": batch, "sigma": sigma, "lr": lr,
-                       "validation_projects": validation, "val_every": val_every, "workers": workers,
-                       "episodes": iterations * 2 * pairs * batch + validation * (1 + -(-iterations // val_every))}}
+            "budget": {"method": method, "iterations": iterations, "pairs": pairs, "batch": batch, "sigma": sigma,
+                       "tau": tau, "lr": lr, "validation_projects": validation, "val_every": val_every,
+                       "workers": workers,
+                       "episodes": iterations * (2 * pairs if method == "es" else pairs + 1) * batch
+                       + validation * (1 + -(-iterations // val_every))}}
 
 
 def main() -> None:
@@ -195,6 +257,9 @@ def main() -> None:
     parser.add_argument("--validation", type=int, default=200)
     parser.add_argument("--val-every", type=int, default=5)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--method", choices=("es", "reinforce"), default="es",
+                        help="reinforce: a pilot (softmax scorer, --pairs samples per project, --tau)")
+    parser.add_argument("--tau", type=float, default=0.5)
     parser.add_argument("--no-test", action="store_true", help="a pilot: no test evaluation, no run file")
     args = parser.parse_args()
     from train import TEST
@@ -202,14 +267,14 @@ def main() -> None:
     src = json.loads(args.start.read_text())
     assert tuple(src["features"]) == FEATURES, "the 18 base features"
     data = run(np.asarray(src["weights"], dtype=float), args.seed, args.iterations, args.pairs, args.batch,
-               args.sigma, args.lr, args.validation, args.val_every, args.workers)
+               args.sigma, args.lr, args.validation, args.val_every, args.workers, method=args.method, tau=args.tau)
     print(f"kept iteration {data['kept_iteration']}: validation {data['validation']:.2f} "
           f"(start {data['validation_start']:.2f}), {data['seconds'] / 60:.1f} min", flush=True)
     if args.no_test:
         return
     test = evaluate_scorer(data["weights"], TEST, FEATURES)
-    name = f"finetuned-es-{src['name'].removeprefix('distilled-').rsplit('-s', 1)[0]}-s{args.seed}"
-    meta = {"name": name, "spec": {**src["spec"], "algo": "finetuned"}, "seed": args.seed,
+    name = f"finetuned-{args.method}-{src['name'].removeprefix('distilled-').rsplit('-s', 1)[0]}-s{args.seed}"
+    meta = {"name": name, "spec": {**src["spec"], "algo": "finetuned", "method": args.method}, "seed": args.seed,
             "features": list(FEATURES), "start": {"run": src["name"], "weights": src["weights"]},
             "teacher": src.get("teacher"), **data, "test_projects": TEST, "test_makespans": test}
     RUNS.mkdir(parents=True, exist_ok=True)

@@ -209,7 +209,8 @@ def report() -> None:
     for key, members in sorted(groups_by(planners, lambda r: (r["spec"]["algo"],) + tuple(
             json.dumps(r["spec"].get(k)) for k in ("samples", "horizon", "score")) + (
             len(r.get("features", ())), json.dumps([r.get("teacher", {}).get(k) for k in ("samples", "horizon")] +
-                                                   [r.get(k) for k in ("iterations", "projects_per_round")]))
+                                                   [r.get(k) for k in ("iterations", "projects_per_round")]),
+            r["spec"].get("method") or "")  # fine-tuned: "es" (None in the first runs) or "reinforce"
             ).items(), key=lambda kv: (_PLANNER_ORDER[kv[0][0]], kv[0][4], json.loads(kv[0][5])[2] or 0,
                                       -(json.loads(kv[0][5])[1] or 0))):  # the planner, then the scorers as run
         if not ect_d:
@@ -232,16 +233,23 @@ def report() -> None:
         elif key[0] == "finetuned":
             r0 = members[0]
             b, t = r0["budget"], r0["teacher"]
+            es = b.get("method", "es") == "es"
+            how = (f"antithetic ES with common random numbers, {b['iterations']} iterations x {b['pairs']} pairs x "
+                   f"{b['batch']} training projects, sigma {b['sigma']:g}" if es else
+                   f"REINFORCE, softmax over the scores at temperature {b['tau']:g}, the greedy scorer on the same "
+                   f"project as baseline, {b['iterations']} iterations x {b['batch']} training projects x "
+                   f"{b['pairs']} samples")
             what = (f"learned: the distilled scorer (teacher {t['samples']} samples, horizon {t['horizon']}) fine-tuned on the "
-                    f"makespan: antithetic ES with common random numbers, {b['iterations']} iterations x "
-                    f"{b['pairs']} pairs x {b['batch']} training projects, sigma {b['sigma']:g}, Adam {b['lr']:g} "
+                    f"makespan: {how}, Adam {b['lr']:g} "
                     f"({b['episodes']} episodes per seed); kept by {b['validation_projects']} validation projects, "
                     f"paired with the start: iteration {', '.join(str(r['kept_iteration']) for r in members)} "
                     "(-1: the start)")
             took = f"{np.mean([r['seconds'] for r in members]) / 60:.1f} min (+ the distillation)"
             commands.append(f"* fine-tuned scorer: `python examples/rl/finetune.py --start examples/rl/results/runs/"
                             f"{r0['start']['run'].rsplit('-s', 1)[0]}-sS.json --seed S --iterations {b['iterations']} "
-                            f"--pairs {b['pairs']} --batch {b['batch']} --sigma {b['sigma']:g} --lr {b['lr']:g} "
+                            + ("" if es else "--method reinforce ") +
+                            f"--pairs {b['pairs']} --batch {b['batch']} "
+                            + (f"--sigma {b['sigma']:g}" if es else f"--tau {b['tau']:g}") + f" --lr {b['lr']:g} "
                             f"--validation {b['validation_projects']} --val-every {b['val_every']} --workers "
                             f"{b['workers']}` (S = {seeds}); re-evaluate: `python examples/rl/train.py evaluate "
                             f"examples/rl/results/runs/{r0['name']}.json --projects 0..99`")
