@@ -12,7 +12,10 @@ takes the argmax of ``w . phi``, so only ``w``'s direction matters: ``w`` is res
 norm after every step, which keeps ``sigma`` meaningful. Every ``--val-every`` iterations ``w`` is
 played on ``--validation`` fixed validation projects (another seeded stream, apart from the training
 seeds), compared paired with the starting weights on the same projects; the weights kept are the best
-on validation, the start if nothing beats it.
+on validation, the start if nothing beats it. ``--method reinforce`` instead samples ``--pairs`` episodes per
+project from the softmax of the scores at temperature ``--tau`` and steps along REINFORCE's gradient, the greedy
+scorer's makespan on the same project as the baseline (docs/experiments.md has both runs: neither beat its start
+beyond the noise).
 
 Episodes run on ``FastSim`` (``rollout.py``) built with the project's TRUE jobs (``true_sim``): the
 scorer's features only look at the visible window (``distill.features`` truncates the queue to it), so
