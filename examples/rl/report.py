@@ -304,7 +304,9 @@ def report() -> None:
                + (f"; {sum(1 for r in planners if r['spec']['algo'] == 'finetuned')} fine-tunings (test evaluation not "
                   f"included), {sum(r['seconds'] for r in planners if r['spec']['algo'] == 'finetuned') / 60:.0f} min "
                   "in all" if any(r["spec"]["algo"] == "finetuned" for r in planners) else "") + " "
-               "(one run at a time, at most 2 processes, `nice -n 19`, the fine-tunings `nice -n 10`, on a machine busy with another engineer's benchmarks).")]
+               "(one run at a time, at most 2 processes, `nice -n 19`"
+               + (", the fine-tunings `nice -n 10`" if any(r["spec"]["algo"] == "finetuned" for r in planners) else "")
+               + ", on a machine busy with other benchmarks).")]
     blocks = {"budget": budget, "baselines-dist": dist_lines, "baselines-nodist": nodist_lines, "paper": paper, "ablation": ablation,
               "learned": learned, "state": state, "long": longer}
     text = DOC.read_text(encoding="utf-8")
