@@ -228,7 +228,9 @@ def jobshop(workers: int, data: Path, with_peer: bool, repeat: int = 1) -> None:
         optima = json.loads((data / "optima.json").read_text())
     print(f"{'instance':<8} {'optimum':>7} {'spdl':>6} {'status':<8} {'solve s':>8} {'pyjobshop-ortools':>18} {'s':>7} "
           f"{'ratio':>6}" + ("   spdl s (all)   peer s (all)" if repeat > 1 else ""), flush=True)
-    for name in sorted(data.glob("*.txt")):
+    # the instances: those optima.json names when it is there (the folder also holds this script's outputs)
+    files = [data / f"{n}.txt" for n in sorted(optima)] if optima else sorted(data.glob("*.txt"))
+    for name in files:
         model = spdl.loads(import_file(name))
         ours: list[float] = []
         theirs: list[float] = []
