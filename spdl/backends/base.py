@@ -72,12 +72,6 @@ class UnknownBackendError(LookupError):
 
 
 # ----------------------------------------------------------- value checks
-def check_duration(value: str) -> str:
-    """``value`` if it names a duration statistic (:data:`spdl.distributions.STATISTIC`); :class:`ValueError`
-    otherwise."""
-    return check_statistic(value)
-
-
 def check_objective(value: str | list[str]) -> list[str]:
     """``makespan,travel`` → ``["makespan", "travel"]``; :class:`ValueError` for unknown criteria."""
     items = list(value) if isinstance(value, list | tuple) else [v.strip() for v in str(value).split(",")]
@@ -113,7 +107,7 @@ class ScheduleOptions(BackendOptions):
     @field_validator("duration")
     @classmethod
     def _duration(cls, value: str) -> str:
-        return check_duration(value)
+        return check_statistic(value)
 
     @field_validator("objective", mode="before")
     @classmethod

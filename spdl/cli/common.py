@@ -349,10 +349,10 @@ def print_table(args, title: str | None, columns: Sequence[str], rows: Sequence[
 # -------------------------------------------------------- argument types
 def duration_arg(text: str) -> str:
     """``mean`` or a percentile ``pNN``, 0 < NN < 100."""
-    from spdl.backends.base import check_duration
+    from spdl.distributions import check_statistic
 
     try:
-        return check_duration(text)
+        return check_statistic(text)
     except ValueError as failure:
         raise argparse.ArgumentTypeError(str(failure)) from None
 

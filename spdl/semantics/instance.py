@@ -239,9 +239,6 @@ class Instance:
     def time(self, ticks: int) -> float:
         return ticks * self.tick
 
-    def deadline_ticks(self, deadline: float | None) -> int | None:
-        return None if deadline is None else self.timing.latest(deadline)
-
     # ------------------------------------------------------------------ options
     def carriers(self, target: ir.Job | ir.Template, operation: str) -> set[str]:
         """Robots that may do ``operation`` in ``target`` (a continuity's carriers)."""
@@ -328,7 +325,8 @@ class Instance:
                     self._option_cache[("job", key)] = cached
             options, capped = cached
             spec = JobSpec(i, job.name, None, start, end, self.timing.earliest(job.release), job.plans, options,
-                           carry=carry, deadline=self.deadline_ticks(job.deadline), slots=slots, capped=capped)
+                           carry=carry, deadline=None if job.deadline is None else self.timing.latest(job.deadline),
+                           slots=slots, capped=capped)
             spec.preds = [index[p] for p in graph.predecessors(job.name) if p in index]
             spec.succs = [index[s] for s in graph.successors(job.name) if s in index]
             spec.continuity = [(index[c.target], c.operation) for c in continuity.get(job.name, []) if c.target in index]
