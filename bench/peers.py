@@ -7,7 +7,8 @@ sequences decoded with the shared rules, so no peer is charged for idle time it
 did not mean) and checked with ``spdl verify``; the makespans compared are those.
 
     python bench/peers.py paper [--seeds 10] [--seconds 10] [--workers 2] [--peers routing,pyjobshop-ortools,cpo]
-    python bench/peers.py jobshop [--data DIR]    # every DIR/*.txt (default bench/data): time to proof vs PyJobShop
+    python bench/peers.py jobshop [--data DIR] [--repeat K] [--instances la19,la20]
+                                  # every DIR/*.txt (default bench/data): time to proof vs PyJobShop
     python bench/peers.py scale [--sizes 100,1000,5000,10000] [--seconds 60]
 
 Instances: the paper's projects (``examples/paper_rl.spd``, scenario ``training``:
@@ -217,7 +218,7 @@ def pyjobshop_proof(instance: Instance, seconds: float, workers: int) -> tuple[s
     return str(result.status.value if hasattr(result.status, "value") else result.status), result.objective, result.runtime
 
 
-def jobshop(workers: int, data: Path, with_peer: bool, repeat: int = 1) -> None:
+def jobshop(workers: int, data: Path, with_peer: bool, repeat: int = 1, only: list[str] | None = None) -> None:
     """Each OR-Library instance imported and proven by spdl and by PyJobShop on OR-Tools, ``repeat`` times each
     (alternating, spdl with seeds 0..repeat-1): a multi-worker CP-SAT's time to proof varies about 2x from run
     to run, so the rule (spdl within 1.5x PyJobShop's time plus 0.5 s) is judged on the medians."""
@@ -230,6 +231,8 @@ def jobshop(workers: int, data: Path, with_peer: bool, repeat: int = 1) -> None:
           f"{'ratio':>6}" + ("   spdl s (all)   peer s (all)" if repeat > 1 else ""), flush=True)
     # the instances: those optima.json names when it is there (the folder also holds this script's outputs)
     files = [data / f"{n}.txt" for n in sorted(optima)] if optima else sorted(data.glob("*.txt"))
+    if only:
+        files = [f for f in files if f.stem in only]
     for name in files:
         model = spdl.loads(import_file(name))
         ours: list[float] = []
@@ -302,6 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--peer-seconds", type=float, default=None, help="paper: the peers' budget (default --seconds)")
     parser.add_argument("--no-spdl", action="store_true", help="paper: run the peers only")
     parser.add_argument("--repeat", type=int, default=1, help="jobshop: solves per instance and solver (medians)")
+    parser.add_argument("--instances", default="", help="jobshop: only these instances (comma-separated names)")
     parser.add_argument("--sizes", default="100,1000,5000,10000")
     parser.add_argument("--no-routing", action="store_true")
     parser.add_argument("--data", default=str(ROOT / "bench" / "data"),
@@ -311,7 +315,8 @@ def main(argv: list[str] | None = None) -> int:
         paper(args.seeds, args.seconds or 10.0, args.workers, [p for p in args.peers.split(",") if p],
               args.peer_seconds, not args.no_spdl)
     elif args.what == "jobshop":
-        jobshop(args.workers, Path(args.data), "pyjobshop-ortools" in args.peers, args.repeat)
+        jobshop(args.workers, Path(args.data), "pyjobshop-ortools" in args.peers, args.repeat,
+                [n for n in args.instances.split(",") if n])
     else:
         scale([int(x) for x in args.sizes.split(",")], args.seconds or 60.0, args.workers, not args.no_routing)
     return 0

@@ -201,9 +201,12 @@ class _Builder:
         self.by_name = {s.name: s for s in self.specs}
         timing = instance.timing
         jobs = instance.job_objs
-        if warm is not None and self.criteria[0] == "makespan" and not hint_only:
+        travels = any(instance.travels(r.index) for r in self._starts())
+        if warm is not None and self.criteria[0] == "makespan" and not hint_only and travels:
             # a valid warm start bounds the optimum; the safe sum below asks for travel from every job's end
-            # to every job's start (752,000 travels at 500 jobs: a third of the compile time)
+            # to every job's start (752,000 travels at 500 jobs: a third of the compile time). Without travel
+            # the sum is cheap, and CP-SAT proves job shops faster in its wider domains than in the warm
+            # start's (la19, 5 seeds: median 4.0 s against 4.9 s; docs/benchmarks.md)
             horizon = timing.ticks(warm.makespan)  # type: ignore[arg-type]
         else:
             safe = max([s.release for s in self.specs] + [instance.robots[r.index].free for r in self._starts()] + [0])
@@ -214,7 +217,7 @@ class _Builder:
                                for op, slot in zip((o.operation for o in plan.operations), slots, strict=True)
                                for r in slot), default=0)
                 travel = max((instance.travel(r.index, a, spec.start) for r in self._starts()
-                              for a in [r.location, *ends]), default=0)
+                              for a in [r.location, *ends]), default=0) if travels else 0
                 safe += longest + travel
             horizon = safe
         self.c = Compiled(model, cp_model.CpModel(), timing, horizon, jobs, warm=warm, robots=robots)
