@@ -134,6 +134,20 @@ def test_compile_summary_and_export(tmp_path):
     assert "variables" in (tmp_path / "m.pbtxt").read_text()
 
 
+def test_without_travel_the_horizon_is_the_safe_sum_not_the_warm_start():
+    # CP-SAT proves job shops faster in the wider domains (docs/benchmarks.md: la19); with travel the warm
+    # start's makespan stays the horizon (block_and_post: 43 above)
+    from spdl.lang.importers import import_file
+    from spdl.semantics.instance import Instance
+
+    model = spdl.loads(import_file(ROOT / "bench" / "data" / "ft06.txt"))
+    instance = Instance(model)
+    total = sum(max(o.duration for o in spec.options) for spec in instance.jobs)
+    c = compile_model(model, FAST)
+    assert c.warm is not None and c.timing.ticks(c.warm.makespan) < total
+    assert c.horizon == total == 197
+
+
 def test_ft06_is_proven_optimal():
     from spdl.lang.importers import import_file
 
