@@ -91,6 +91,8 @@ def routing(instance: Instance, seconds: float) -> list[list[int]]:
     params.local_search_metaheuristic = routing_enums_pb2.LocalSearchMetaheuristic.GUIDED_LOCAL_SEARCH
     params.time_limit.FromMilliseconds(int(seconds * 1000))
     solution = model.SolveWithParameters(params)
+    if solution is None:
+        raise RuntimeError(f"OR-Tools routing found no solution in {seconds:g} s")
     sequences = []
     for v in range(len(robots)):
         seq, index = [], model.Start(v)
@@ -277,6 +279,10 @@ def _scale_one(jobs: int, seconds: float, workers: int) -> dict:
             "makespan": schedule.makespan, "ect": ect, "ect_window": window}
 
 
+#: the largest project the scale table gives OR-Tools routing (its cheapest-arc start asks for every pair of jobs)
+ROUTING_UP_TO = 5000
+
+
 def scale(sizes: list[int], seconds: float, workers: int, with_routing: bool) -> None:
     for jobs in sizes:
         out = subprocess.run([sys.executable, __file__, "_scale_one", str(jobs), str(seconds), str(workers)],
@@ -285,9 +291,14 @@ def scale(sizes: list[int], seconds: float, workers: int, with_routing: bool) ->
             print(f"{jobs} jobs: failed\n{out.stderr[-2000:]}", flush=True)
             continue
         row = json.loads(out.stdout.strip().splitlines()[-1])
-        if with_routing and jobs <= 1000:
+        if with_routing and jobs <= ROUTING_UP_TO:
             instance = Instance(project(0, jobs))
-            row["routing"] = _schedule_of(instance, routing(instance, seconds)).makespan
+            started = time.perf_counter()
+            try:
+                row["routing"] = _schedule_of(instance, routing(instance, seconds)).makespan
+            except RuntimeError as error:
+                row["routing"] = str(error)
+            row["routing_wall"] = time.perf_counter() - started
         print(json.dumps(row), flush=True)
 
 
