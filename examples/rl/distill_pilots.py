@@ -11,6 +11,12 @@ choice counted that many times) and prints its mean makespan on ``--validation``
 
     python examples/rl/distill_pilots.py label --samples 128 --horizon 1 --projects 710000..710039 --out h1.pkl
     python examples/rl/distill_pilots.py fit h1.pkl --features base --validation 150
+    python examples/rl/distill_pilots.py soups --validation 150
+
+``soups`` plays, on the same validation projects, the committed students' weights (each scaled to unit norm),
+their averages ("weight soups": per seed over the five configurations, per configuration over the seeds, all
+fifteen) and the hand-set scorer ``-(plan_mean + next_work / 3)``: the horizon-1 teacher's score with the
+sampled job replaced by the exact expectation over the declared distribution (ties to ECT's choice).
 """
 
 from __future__ import annotations
@@ -71,6 +77,48 @@ def dataset(paths: list[Path], names: tuple[str, ...]) -> list[tuple]:
     return out
 
 
+#: the committed students that `soups` averages: (configuration, run name with ``{}`` for the seed)
+STUDENTS = (("h3", "distilled-dist-event-rollout-s{}"), ("h1", "distilled-dist-event-rollout-n128-h1-s{}"),
+            ("dagger", "distilled-dagger3x40-dist-event-rollout-n128-h1-s{}"),
+            ("es", "finetuned-es-dist-event-rollout-n128-h1-s{}"),
+            ("reinforce", "finetuned-reinforce-dist-event-rollout-n128-h1-s{}"))
+
+
+def soups(validation: int, workers: int) -> None:
+    """The ``soups`` pilot (module docstring): each candidate's mean on the validation projects, paired with ECT."""
+    import json
+    from multiprocessing import Pool
+
+    import finetune
+
+    unit = {}
+    for config, run in STUDENTS:
+        for seed in range(3):
+            w = np.asarray(json.loads((distill.RUNS / f"{run.format(seed)}.json").read_text())["weights"], dtype=float)
+            unit[(config, seed)] = w / np.linalg.norm(w)
+    col = {n: i for i, n in enumerate(distill.FEATURES)}
+
+    def hand(**weights: float) -> np.ndarray:
+        w = np.zeros(len(distill.FEATURES))
+        for name, value in weights.items():
+            w[col[name]] = value
+        return w
+
+    cands = {"ect": hand(is_ect=1.0), "expected h1 score": hand(plan_mean=-1.0, next_work=-1 / 3, is_ect=1e-3)}
+    cands.update({f"{config} s{seed}": w for (config, seed), w in unit.items()})
+    for seed in range(3):
+        cands[f"soup: seed {seed}, 5 configurations"] = np.mean([unit[(c, seed)] for c, _ in STUDENTS], axis=0)
+    for config, _ in STUDENTS:
+        cands[f"soup: {config}, 3 seeds"] = np.mean([unit[(config, k)] for k in range(3)], axis=0)
+    cands["soup: all 15"] = np.mean(list(unit.values()), axis=0)
+    seeds = list(range(VALIDATION, VALIDATION + validation))
+    with Pool(workers) as pool:
+        m = finetune.makespans(seeds, list(cands.values()), pool)
+    for name, row in zip(cands, m, strict=True):
+        d = row - m[0]
+        print(f"{name:34s} {row.mean():7.2f}  vs ect {d.mean():+6.2f} +- {1.96 * d.std(ddof=1) / np.sqrt(len(d)):.2f}")
+
+
 def main() -> None:
     from concurrent.futures import ProcessPoolExecutor
 
@@ -94,7 +142,13 @@ def main() -> None:
     f.add_argument("--is-ect-offset", type=float, default=0.0)
     f.add_argument("--deviation-weight", type=int, default=1)
     f.add_argument("--validation", type=int, default=150)
+    so = sub.add_parser("soups")
+    so.add_argument("--validation", type=int, default=150)
+    so.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
+    if args.cmd == "soups":
+        soups(args.validation, args.workers)
+        return
     if args.cmd == "label":
         seeds = parse_range(args.projects)
         assert min(seeds) >= 1000, "training projects only"
