@@ -9,6 +9,7 @@ did not mean) and checked with ``spdl verify``; the makespans compared are those
     python bench/peers.py paper [--seeds 10] [--seconds 10] [--workers 2] [--peers routing,pyjobshop-ortools,cpo]
     python bench/peers.py jobshop [--data DIR] [--repeat K] [--instances la19,la20]
                                   # every DIR/*.txt (default bench/data): time to proof vs PyJobShop
+    python bench/peers.py jobshop-models [--instances la16,la19,la20] [--repeat 10]   # the two CpModels alone
     python bench/peers.py scale [--sizes 100,1000,5000,10000] [--seconds 60]
 
 Instances: the paper's projects (``examples/paper_rl.spd``, scenario ``training``:
@@ -202,9 +203,8 @@ def paper(seeds: int, seconds: float, workers: int, peers: list[str], peer_secon
     return summary
 
 
-def pyjobshop_proof(instance: Instance, seconds: float, workers: int) -> tuple[str, float, float]:
-    """PyJobShop on OR-Tools for a job shop as spdl imports it (one spdl job per operation, chained by
-    precedence): ``(status, objective, runtime)``."""
+def _pyjobshop_model(instance: Instance):
+    """PyJobShop's model of a job shop as spdl imports it (one spdl job per operation, chained by precedence)."""
     from pyjobshop import Model
 
     m = Model()
@@ -216,8 +216,45 @@ def pyjobshop_proof(instance: Instance, seconds: float, workers: int) -> tuple[s
             m.add_mode(tasks[j], [machines[r] for r in o.robots], o.duration)
         for p in spec.preds:
             m.add_end_before_start(tasks[p], tasks[j])
-    result = m.solve(solver="ortools", time_limit=seconds, display=False, num_workers=workers)
+    return m
+
+
+def pyjobshop_proof(instance: Instance, seconds: float, workers: int) -> tuple[str, float, float]:
+    """PyJobShop on OR-Tools: ``(status, objective, runtime)``; its runtime is CP-SAT's wall time only (spdl's
+    ``solve_seconds`` also counts compiling, the warm start and checking the schedule)."""
+    result = _pyjobshop_model(instance).solve(solver="ortools", time_limit=seconds, display=False, num_workers=workers)
     return str(result.status.value if hasattr(result.status, "value") else result.status), result.objective, result.runtime
+
+
+def jobshop_models(workers: int, data: Path, names: list[str], seeds: int) -> None:
+    """The two CpModels alone: spdl's (``compile_model``, its hint cleared as ``solve`` does for job shops) and
+    PyJobShop's, each solved to proof by the same CpSolver settings (``workers``, ``random_seed`` 0..seeds-1,
+    CP-SAT's defaults otherwise): CP-SAT's wall time per model, without either tool's own steps."""
+    from ortools.sat.python import cp_model
+    from pyjobshop.solvers.ortools import CPModel
+
+    from spdl.backends.cpsat import compile_model
+    from spdl.lang.importers import import_file
+
+    print(f"{'instance':<8} {'spdl model s':>12} {'PyJobShop model s':>17}   per seed (spdl | PyJobShop)", flush=True)
+    for name in names:
+        model = spdl.loads(import_file(data / f"{name}.txt"))
+        compiled = compile_model(model, Options(time_limit=120, workers=workers))
+        compiled.cp.clear_hints()
+        compiled.cp.minimize(compiled.makespan)
+        theirs = CPModel(_pyjobshop_model(Instance(model)).data()).model
+        times: dict[str, list[float]] = {"spdl": [], "pyjobshop": []}
+        for seed in range(seeds):
+            for label, cpm in (("spdl", compiled.cp), ("pyjobshop", theirs)):
+                solver = cp_model.CpSolver()
+                solver.parameters.num_workers = workers
+                solver.parameters.random_seed = seed
+                solver.parameters.max_time_in_seconds = 120
+                assert solver.solve(cpm) == cp_model.OPTIMAL, (name, label, seed)
+                times[label].append(solver.wall_time)
+        print(f"{name:<8} {statistics.median(times['spdl']):>12.2f} {statistics.median(times['pyjobshop']):>17.2f}   "
+              f"{' '.join(f'{t:.2f}' for t in times['spdl'])} | {' '.join(f'{t:.2f}' for t in times['pyjobshop'])}",
+              flush=True)
 
 
 def jobshop(workers: int, data: Path, with_peer: bool, repeat: int = 1, only: list[str] | None = None) -> None:
@@ -308,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(_scale_one(int(argv[1]), float(argv[2]), int(argv[3]))))
         return 0
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("what", choices=("paper", "jobshop", "scale"))
+    parser.add_argument("what", choices=("paper", "jobshop", "jobshop-models", "scale"))
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument("--seconds", type=float, default=None)
     parser.add_argument("--workers", type=int, default=2)
@@ -328,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     elif args.what == "jobshop":
         jobshop(args.workers, Path(args.data), "pyjobshop-ortools" in args.peers, args.repeat,
                 [n for n in args.instances.split(",") if n])
+    elif args.what == "jobshop-models":
+        jobshop_models(args.workers, Path(args.data), [n for n in args.instances.split(",") if n] or ["la16", "la19", "la20"],
+                       args.repeat)
     else:
         scale([int(x) for x in args.sizes.split(",")], args.seconds or 60.0, args.workers, not args.no_routing)
     return 0
