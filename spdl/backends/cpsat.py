@@ -17,7 +17,9 @@ Encoding (docs/backends/cpsat.md has the full account):
   declarations in conflict;
 * the redundant load bound ``sum of assigned durations <= |robots| * makespan``;
 * a warm start from the earliest-completion-time dispatcher: every variable is
-  hinted and, for a makespan objective, its makespan is the horizon.
+  hinted and, for a makespan objective where robots travel, its makespan is the horizon
+  (without travel it is the safe sum of durations: CP-SAT proves job shops faster in those
+  wider domains).
 """
 
 from __future__ import annotations
