@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from extras import require_extra
 
 import spdl
 from spdl.execution import executor
@@ -111,8 +112,9 @@ def test_local_pool_equals_serial():
     assert serial[0].summary(5)["mean_ci"] == pooled[0].summary(5)["mean_ci"]
 
 
+@pytest.mark.extra
 def test_ray_equals_local():
-    import ray
+    ray = require_extra("ray")
 
     model = spdl.loads(FAILING)
     plans = {"mean": initial_plan(model, FAST)[0]}

@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 import pytest
+from extras import require_extra
 
 from .conftest import EXAMPLES
 
@@ -93,9 +94,10 @@ COMMITTED = sorted((RL / "results" / "runs").glob("*.json"))
                          [p for p in COMMITTED if p.name.startswith("ppo-dist-step-expanded")][:1] +
                          [p for p in COMMITTED if p.name.startswith("maskppo-dist-event-makespan-bc-s")][:1],
                          ids=lambda p: p.stem)
+@pytest.mark.extra
 def test_evaluate_reproduces_a_committed_row(path, capsys):
     if not path.name.startswith("rule"):
-        pytest.importorskip("sb3_contrib")
+        require_extra("sb3_contrib")
     import train
 
     meta = json.loads(path.read_text())

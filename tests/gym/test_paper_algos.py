@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from extras import require_extra
 
-pytest.importorskip("stable_baselines3")
+require_extra("stable_baselines3")
+pytestmark = pytest.mark.extra
 
 from spdl.gym.wrappers import paper_env  # noqa: E402
 

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from extras import require_extra
 
-pytest.importorskip("sb3_contrib")
+require_extra("sb3_contrib")
+pytestmark = pytest.mark.extra
 
 from sb3_contrib import MaskablePPO  # noqa: E402
 from sb3_contrib.common.maskable.evaluation import evaluate_policy  # noqa: E402

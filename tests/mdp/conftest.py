@@ -3,6 +3,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from extras import require_extra
 
 import spdl
 from spdl.mdp import MdpOptions, solve_model
@@ -31,7 +32,7 @@ def mdp_of(text_or_model, **options):
 
 def storm_value(path: str, initial: bool = True) -> float:
     """Storm's Rmin=? [F "done"] of a DRN file (policy iteration, precision 1e-12)."""
-    stormpy = pytest.importorskip("stormpy")
+    stormpy = require_extra("stormpy")
     from stormpy.environments import MinMaxMethod
 
     model = stormpy.build_model_from_drn(str(path))

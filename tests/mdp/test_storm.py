@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import pytest
+from extras import require_extra
 
 from spdl.mdp.export import write_drn
 
 from .conftest import ROOT, STOCHASTIC, mdp_of, storm_value
 
-pytest.importorskip("stormpy")
+require_extra("stormpy")
+pytestmark = pytest.mark.extra
 
 
 
