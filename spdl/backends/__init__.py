@@ -279,7 +279,7 @@ from spdl.backends.gym_target import GymBackend  # noqa: E402  (Gymnasium is imp
 
 register(GymBackend())
 
-from spdl.mdp.target import MdpBackend  # noqa: E402  (scipy is imported on compile)
+from spdl.backends.mdp_target import MdpBackend  # noqa: E402  (scipy is imported on compile)
 
 register(MdpBackend())
 

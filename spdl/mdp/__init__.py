@@ -16,6 +16,10 @@ from __future__ import annotations
 __all__ = ["MAX_STATES", "Mdp", "MdpError", "MdpOptions", "MdpPolicy", "ModelTooLarge", "Solution", "build_mdp",
            "solve_mdp", "solve_model"]
 
+#: default size guard of the builder and the mdp target: 2 M states take about 2 GiB to build (about 1 KB a
+#: state, measured); defined here, where importing it costs nothing
+MAX_STATES = 2_000_000
+
 
 def solve_model(model, options=None, tolerance: float | None = None):
     """Build and solve: ``(mdp, solution, policy)``."""
@@ -30,7 +34,7 @@ def solve_model(model, options=None, tolerance: float | None = None):
 
 def __getattr__(name: str):
     # (the functions are ``build_mdp`` and ``solve_mdp``: ``build`` and ``solve`` are the modules)
-    if name in ("MAX_STATES", "Mdp", "MdpError", "MdpOptions", "ModelTooLarge", "build_mdp"):
+    if name in ("Mdp", "MdpError", "MdpOptions", "ModelTooLarge", "build_mdp"):
         import spdl.mdp.build as module
 
         return getattr(module, "build" if name == "build_mdp" else name)

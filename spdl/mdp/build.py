@@ -31,6 +31,7 @@ import numpy as np
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic
+from spdl.mdp import MAX_STATES
 from spdl.mdp import discretise as disc
 from spdl.mdp.kernels import DONE as JOB_DONE
 from spdl.mdp.kernels import FIN, Component, Kernel
@@ -43,8 +44,6 @@ WAIT = 0
 DONE = 1
 #: the one state where every job is done
 DONE_STATE = (-1,)
-#: default size guard: 2 M states take about 2 GiB to build (about 1 KB a state, measured)
-MAX_STATES = 2_000_000
 
 COMMIT, ADVANCE, FINISHED = "commit", "advance", "done"
 

@@ -17,9 +17,8 @@ from pydantic import Field
 from spdl import ir
 from spdl.backends.base import BackendError, BackendOptions, BaseBackend, OptionError, suffix_of
 from spdl.diagnostics import Diagnostic
+from spdl.mdp import MAX_STATES
 
-#: the default of ``max_states`` (spdl.mdp.build.MAX_STATES, repeated so that listing options stays light)
-MAX_STATES = 2_000_000
 
 
 class MdpTargetOptions(BackendOptions):
