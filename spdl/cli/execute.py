@@ -133,19 +133,32 @@ def cmd_execute(args) -> int:
 
 
 def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str) -> None:
-    """The empirical CDFs of the policies' makespans, side by side on one axis."""
+    """The empirical CDFs of the policies' makespans, side by side on one axis. Policies with the same
+    makespans share one line, named ``replay = replan = ect`` in the legend (else one would hide the
+    others unseen); lines that still overlap in places differ in style and width, so each stays visible."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    groups: list[tuple[list[str], np.ndarray]] = []
     for name, values in samples.items():
         if not values:
             continue
         a = np.sort(np.asarray(values, dtype=float))
-        ax.step(a, np.arange(1, len(a) + 1) / len(a), where="post", label=f"{name} (mean {a.mean():.1f})")
+        for names, b in groups:
+            if len(a) == len(b) and np.allclose(a, b, rtol=1e-9, atol=1e-9):
+                names.append(name)
+                break
+        else:
+            groups.append(([name], a))
+    styles = [("-", 2.4), ("--", 1.9), (":", 2.0), ("-.", 1.5)]
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, (names, a) in enumerate(groups):
+        style, width = styles[k % len(styles)]
+        label = " = ".join(names) + f" (mean {a.mean():.1f}" + (", the same makespans)" if len(names) > 1 else ")")
+        ax.step(a, np.arange(1, len(a) + 1) / len(a), where="post", label=label, linestyle=style, linewidth=width)
     ax.set_xlabel(f"makespan ({unit})")
     ax.set_ylabel("share of episodes ≤ makespan")
     ax.set_title(title)
