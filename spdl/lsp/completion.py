@@ -42,10 +42,10 @@ from spdl.lsp.project import Analysis
 _TOKEN = re.compile(
     r"""
     (?P<ws>\s+)
-  | (?P<comment>//[^\n]*|/\*(?:.|\n)*?\*/)
+  | (?P<comment>//[^\r\n]*|/\*(?:.|\n)*?\*/)
   | (?P<open_comment>/\*(?:.|\n)*)
-  | (?P<string>"(?:[^"\\\n]|\\.)*")
-  | (?P<open_string>"(?:[^"\\\n]|\\.)*)
+  | (?P<string>"(?:[^"\\\r\n]|\\.)*")
+  | (?P<open_string>"(?:[^"\\\r\n]|\\.)*)
   | (?P<number>[0-9]+(?:\.[0-9]+)?(?:[eE][+-]?[0-9]+)?)
   | (?P<name>[A-Za-z_][A-Za-z0-9_]*)
   | (?P<op><->|->|\.\.=|\.\.|==|!=|<=|>=|.)
@@ -53,6 +53,11 @@ _TOKEN = re.compile(
     re.X,
 )
 _PREFIX = re.compile(r"[A-Za-z_][A-Za-z0-9_]*$")
+#: characters before the cursor that completion scans at most (see :func:`scan_start`)
+SCAN_WINDOW = 64 * 1024
+#: a line that begins with a statement keyword (at the start of the text or after any line end)
+_TOP_LEVEL = re.compile(r"(?<![^\r\n])(?:" + "|".join(STATEMENT_KEYWORDS) + r")\b")
+_LINE_END = re.compile(r"\r\n?|\n")
 
 FAILURES = ("minor", "major", "energy")
 DECL_BLOCK_WORDS = {"robot": ("can",), "job": ("plan",), "template": ("plan",)}
@@ -359,9 +364,26 @@ def context_at(text: str, analysis: Analysis | None = None) -> tuple[Context | N
     return _context(scan.frame, scan, analysis), scan, prefix
 
 
+def scan_start(text: str, offset: int) -> int:
+    """Where the scan for a cursor at ``offset`` starts: the start of the text, or, more than
+    :data:`SCAN_WINDOW` characters into it, the last line in the window that begins with a
+    statement keyword (a top-level statement, in a formatted file), else the window's first
+    whole line. A keystroke in a big document costs the window, not the document."""
+    if offset <= SCAN_WINDOW:
+        return 0
+    low = offset - SCAN_WINDOW
+    last = None
+    for found in _TOP_LEVEL.finditer(text, low, offset):
+        last = found
+    if last is not None:
+        return last.start()
+    line_end = _LINE_END.search(text, low, offset)
+    return line_end.end() if line_end is not None else low
+
+
 def complete(analysis: Analysis | None, path: str, text: str, offset: int, line: int, column: int) -> list[types.CompletionItem]:
     """Completion items at ``offset`` of ``text`` (1-based ``line``/``column`` of the same place)."""
-    ctx, scan, _ = context_at(text[:offset], analysis)
+    ctx, scan, _ = context_at(text[scan_start(text, offset):offset], analysis)
     if ctx is None:
         return []
     return _items(ctx, analysis, scan, path, line, column)

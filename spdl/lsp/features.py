@@ -12,7 +12,7 @@ from lsprotocol import types
 from spdl.diagnostics import Diagnostic, Severity, SpdlError
 from spdl.lang import ast
 from spdl.lang.format import format_source
-from spdl.lang.parser import RESERVED, keywords
+from spdl.lang.parser import MAX_NAME, RESERVED, keywords
 from spdl.lsp.index import DECL_KINDS, Definition, IncludeUse, Occurrence
 from spdl.lsp.positions import LineTable
 from spdl.lsp.project import Analysis
@@ -87,24 +87,36 @@ def _short(text: str, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
+#: symbols one outline holds at most: building and sending 60,000 took seconds, and no one reads them
+MAX_SYMBOLS = 5000
+
+
 def document_symbols(analysis: Analysis, path: str) -> list[types.DocumentSymbol]:
     """The outline of one file: declarations with their kind; plans, abilities and properties as
     children; loops and ``if`` branches as containers. Statements a syntax error dropped are
-    missing, the rest of the file is not."""
+    missing, the rest of the file is not. About :data:`MAX_SYMBOLS` at most (a parent may
+    take the budget a few past its children): a file with that many top-level statements
+    outlines its first ones without children; otherwise what comes after the budget is spent
+    is left out."""
     file = analysis.files.get(path)
     if file is None:
         return []
     lines = analysis.lines(path)
+    budget = [MAX_SYMBOLS]
+    flat = len(file.statements) >= MAX_SYMBOLS  # no room for any children
 
     def sym(name, kind, span, selection=None, detail=None, children=None) -> types.DocumentSymbol:
+        budget[0] -= 1
         rng = lines.range(span)
         sel = lines.range(selection) if selection is not None else rng
         return types.DocumentSymbol(name=name or "?", kind=kind, range=rng, selection_range=sel, detail=detail,
                                     children=children or None)
 
     def items(kind: str, its: list[ast.Item]) -> list[types.DocumentSymbol]:
-        out = []
+        out: list[types.DocumentSymbol] = []
         for item in its:
+            if flat or budget[0] <= 0:
+                break
             if isinstance(item, ast.Property):
                 out.append(sym(item.key, types.SymbolKind.Property, item.span, item.key_span, _short(lines.slice(item.value.span))))
             elif isinstance(item, ast.UnitSetting):
@@ -115,7 +127,8 @@ def document_symbols(analysis: Analysis, path: str) -> list[types.DocumentSymbol
                                item.operation.name_span, _short(values)))
             elif isinstance(item, ast.Plan):
                 ops = [sym(lines.slice(op.operation.span), types.SymbolKind.EnumMember, op.span, op.operation.name_span,
-                           f"by {_short(lines.slice(op.by.span))}" if op.by is not None else None) for op in item.ops]
+                           f"by {_short(lines.slice(op.by.span))}" if op.by is not None else None)
+                       for op in item.ops[: max(0, budget[0] - 1)]]
                 out.append(sym(f"plan {item.name}" if item.name else "plan", types.SymbolKind.Array, item.span,
                                item.name_span, "plan", ops))
         return out
@@ -123,6 +136,8 @@ def document_symbols(analysis: Analysis, path: str) -> list[types.DocumentSymbol
     def statements(stmts: list[ast.Stmt]) -> list[types.DocumentSymbol]:
         out: list[types.DocumentSymbol] = []
         for s in stmts:
+            if budget[0] <= 0:
+                break
             if isinstance(s, ast.ModelDecl):
                 out.append(sym(f"model {s.name}" if s.name else "model", types.SymbolKind.Package, s.span, s.name_span,
                                "model", items("model", s.items)))
@@ -131,29 +146,33 @@ def document_symbols(analysis: Analysis, path: str) -> list[types.DocumentSymbol
             elif isinstance(s, ast.Param):
                 out.append(sym(s.name, types.SymbolKind.Variable, s.span, s.name_span, "param " + _short(lines.slice(s.value.span), 40)))
             elif isinstance(s, ast.OperationDecl):
-                for name, span in s.names:
+                for name, span in s.names[: max(0, budget[0])]:
                     out.append(sym(name, types.SymbolKind.Function, s.span, span, "operation"))
             elif isinstance(s, ast.Decl):
                 label = lines.slice(s.name.span) if s.name.indices else s.name.name
                 out.append(sym(label, _SYMBOL_KINDS[s.kind], s.span, s.name.span, s.kind, items(s.kind, s.items)))
             elif isinstance(s, ast.For):
                 head = f"for {s.var} in {_short(lines.slice(s.iterable.span), 40)}"
-                out.append(sym(head, types.SymbolKind.Namespace, s.span, s.var_span, "loop", statements(s.body)))
+                out.append(sym(head, types.SymbolKind.Namespace, s.span, s.var_span, "loop", nested(s.body)))
             elif isinstance(s, ast.If):
                 out.append(sym(f"if {_short(lines.slice(s.condition.span), 40)}", types.SymbolKind.Namespace, s.span,
-                               s.condition.span, "if", statements(s.then)))
+                               s.condition.span, "if", nested(s.then)))
                 if s.otherwise:
                     first, last = s.otherwise[0].span, s.otherwise[-1].span
                     span = type(first)(first.file, first.line, first.column, last.end_line, last.end_column)
-                    out.append(sym("else", types.SymbolKind.Namespace, span, None, "else", statements(s.otherwise)))
+                    out.append(sym("else", types.SymbolKind.Namespace, span, None, "else", nested(s.otherwise)))
             elif isinstance(s, ast.State):
                 children = [sym(f"{lines.slice(i.target.span)}.{i.attribute}", types.SymbolKind.Field, i.span,
-                                i.target.name_span, _short(lines.slice(i.value.span))) for i in s.items]
+                                i.target.name_span, _short(lines.slice(i.value.span)))
+                            for i in ([] if flat else s.items[: max(0, budget[0] - 1)])]
                 out.append(sym("state", types.SymbolKind.Object, s.span, None, "state", children))
             elif isinstance(s, ast.Precedence | ast.Continuity | ast.Distance):
                 word = type(s).__name__.lower()
                 out.append(sym(_short(lines.slice(s.span).rstrip(";")), types.SymbolKind.Operator, s.span, None, word))
         return out
+
+    def nested(stmts: list[ast.Stmt]) -> list[types.DocumentSymbol]:
+        return [] if flat else statements(stmts)
 
     return statements(file.statements)
 
@@ -181,6 +200,8 @@ def _location(analysis: Analysis, uri_of, file: str, span) -> types.Location:
 def definition(analysis: Analysis, path: str, line: int, column: int, uri_of) -> list[types.Location] | None:
     target = analysis.index.at(path, line, column)
     if isinstance(target, IncludeUse):
+        if target.target not in analysis.files and target.file.startswith("<"):
+            return None  # an include of a document that is no file: nothing was read, nothing to open
         start = types.Position(line=0, character=0)
         return [types.Location(uri=uri_of(target.target), range=types.Range(start=start, end=start))]
     if isinstance(target, Definition):
@@ -235,6 +256,10 @@ def prepare_rename(analysis: Analysis, path: str, line: int, column: int):
 
 
 def check_new_name(new_name: str) -> None:
+    """Refuse a name the language would refuse: longer than the lexer's limit (E005), not an
+    identifier, or a reserved word; the message never quotes more than the name's start."""
+    if len(new_name) > MAX_NAME:
+        raise RenameRefused(f"the new name is {len(new_name):,} characters long; a name has at most {MAX_NAME}")
     if not NAME_RE.fullmatch(new_name):
         raise RenameRefused(f"`{new_name}` is not a valid name: use letters, digits and `_`, not starting with a digit")
     if new_name in RESERVED or new_name in keywords():

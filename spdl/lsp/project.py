@@ -21,6 +21,7 @@ from __future__ import annotations
 import itertools
 import logging
 import os
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -33,7 +34,7 @@ from spdl.diagnostics import Diagnostic, Span, SpdlError
 from spdl.lang import ast
 from spdl.lang.expand import Expanded
 from spdl.lang.parser import gc_paused
-from spdl.lang.sources import read_source_file
+from spdl.lang.sources import SourceError, max_source_bytes, read_source_file, too_large_help
 from spdl.lsp.index import Index
 from spdl.lsp.positions import UTF16, LineTable
 
@@ -58,18 +59,52 @@ def _refused(root: str, refused: SpdlError) -> Compilation:
 
 
 def uri_to_path(uri: str) -> str:
-    """A ``file:`` URI → a normalised file-system path; any other URI stays as it is (its own name)."""
+    """A ``file:`` URI → a normalised file-system path; any other URI (``untitled:Untitled-1``,
+    ``vscode-vfs://github/o/r/m.spd``) → ``<uri>``, the front end's form for a source that is no
+    file: it keeps the name as it is (no path normalisation) and reads nothing relative to it."""
     if uri.startswith("file:"):
         path = uris.to_fs_path(uri)
         if path:
             return os.path.normpath(path)
-    return uri
+    return f"<{uri}>"
+
+
+def is_document_name(path: str) -> bool:
+    """Whether ``path`` is the name :func:`uri_to_path` gives a document with a non-file URI."""
+    return path.startswith("<") and path.endswith(">") and _SCHEME.match(path, 1) is not None
 
 
 def path_to_uri(path: str) -> str:
+    """The inverse of :func:`uri_to_path`; another pseudo-file (``<-D n>``) or a URI stays as it is."""
+    if is_document_name(path):
+        return path[1:-1]
     if "://" in path or path.startswith(("untitled:", "<")):
         return path
     return uris.from_fs_path(path) or path
+
+
+#: a URI's scheme and colon (RFC 3986), as a non-file document's name starts after its ``<``
+_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]*:")
+
+
+def oversized(text: str) -> int | None:
+    """The source limit (``spdl check``'s: :func:`spdl.lang.sources.max_source_bytes`) when ``text``
+    in UTF-8 exceeds it, else None; the exact byte count is taken only when the length leaves it open."""
+    cap = max_source_bytes()
+    if len(text) > cap:
+        return cap
+    if 4 * len(text) <= cap:  # at most 4 bytes a code point
+        return None
+    return cap if len(text.encode("utf-8", "surrogatepass")) > cap else None
+
+
+def _too_large(root: str, cap: int) -> Compilation:
+    """A document over the source limit: one diagnostic at 1:1, nothing parsed or indexed."""
+    diagnostic = Diagnostic("E005", f"this document has more than {cap:,} bytes, the limit of one model's sources; "
+                            "it is not checked", Span(root, 1, 1, 1, 1), help=too_large_help())
+    expanded = Expanded(files={root: ast.File(root, [], [], "")})
+    expanded.diagnostics.append(diagnostic)
+    return Compilation(ir.Model(), [diagnostic], expanded)
 
 
 @dataclass
@@ -78,6 +113,13 @@ class Document:
     path: str
     text: str
     version: int | None = None
+    _lines: LineTable | None = field(default=None, repr=False)
+
+    def lines(self, encoding: str = UTF16) -> LineTable:
+        """The line table of this version (built once: completion asks for it on every keystroke)."""
+        if self._lines is None or self._lines.encoding != encoding:
+            self._lines = LineTable(self.text, encoding)
+        return self._lines
 
 
 @dataclass(eq=False)
@@ -179,15 +221,24 @@ class Job:
 
     def read(self, path: str) -> str:
         text = _open_text(self.texts, path)
-        return text if text is not None else read_source_file(path)
+        if text is not None:
+            return text
+        if is_document_name(self.root):  # its includes resolve against the server's directory: read none
+            raise SourceError("E501", path, f"not found ({self.root[1:-1]} is no file on disk, "
+                              "so no include is read relative to it)")
+        return read_source_file(path)
 
     def run(self) -> Analysis:
         try:
             text = self.read(self.root)
         except SpdlError as refused:  # a root that is no regular file, or too large: say so in the file
             return Analysis(self.root, _refused(self.root, refused), self.encoding)
+        cap = oversized(text)
+        if cap is not None:  # an open buffer is not read through read_source_file's cap
+            return Analysis(self.root, _too_large(self.root, cap), self.encoding)
+        include_path = [] if is_document_name(self.root) else list(self.include_path)
         try:
-            compilation = compile_source(text, self.root, self.read, include_path=list(self.include_path) or None)
+            compilation = compile_source(text, self.root, self.read, include_path=include_path or None)
         except Exception as error:  # a bug in spdl: say so in the file and keep serving
             logger.exception("compiling %s failed", self.root)
             compilation = _failed(self.root, text, error)

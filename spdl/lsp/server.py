@@ -25,6 +25,16 @@ The stdio reader is :class:`~spdl.lsp.framing.FrameReader`: a frame with a
 wrong ``Content-Length``, a malformed header, a body over 64 MiB or one that is
 not JSON is logged to standard error and dropped, and reading resumes at the
 next header.
+
+Every request is answered. pygls turns a message into lsprotocol types inside
+``json.loads`` (an ``object_hook``), so a request whose parameters fail
+validation (a position line of -1) raises before its id is known and gets no
+answer: the client waits for ever. :meth:`SpdlLanguageServer._dispatch`
+therefore parses the JSON first and converts it itself: a request that does
+not convert gets InvalidParams (-32602), one that is no JSON-RPC request
+(no ``"jsonrpc": "2.0"``, a method or id of the wrong type) InvalidRequest
+(-32600), each logged as one line. A request the server refuses (a bad rename)
+is logged as one line too (:class:`_OneLineRefusals`), not as a traceback.
 """
 
 from __future__ import annotations
@@ -39,22 +49,31 @@ import os
 import sys
 import threading
 from collections.abc import Callable
-from typing import BinaryIO, TypeVar
+from typing import Any, BinaryIO, TypeVar
 
+import cattrs
+import cattrs.v
 from lsprotocol import types
 from pygls.exceptions import JsonRpcException
 from pygls.lsp.server import LanguageServer
+from pygls.protocol import JsonRPCNotification, JsonRPCRequestMessage, default_converter
 
 from spdl import __version__
 from spdl.lsp import completion, features, hover
 from spdl.lsp.framing import FrameReader
 from spdl.lsp.positions import LineTable, encoding_name
-from spdl.lsp.project import Analysis, Job, Project, uri_to_path
+from spdl.lsp.project import Analysis, Job, Project, oversized, uri_to_path
 
 logger = logging.getLogger(__name__)
 
 #: LSP's RequestFailed: the request was valid but the server refuses it (a bad rename)
 REQUEST_FAILED = -32803
+#: JSON-RPC's InvalidRequest: no JSON-RPC 2.0 request (or one after ``shutdown``)
+INVALID_REQUEST = -32600
+#: JSON-RPC's InvalidParams: the parameters do not fit the method's types (a line of -1)
+INVALID_PARAMS = -32602
+#: characters of a refusal's message at most (a client may send a megabyte of bad parameters)
+MAX_REFUSAL = 400
 #: seconds after the last change before a check starts (typing does not start one per key)
 DEBOUNCE = 0.25
 #: seconds a request that needs the current text's analysis waits for it, at most
@@ -108,9 +127,62 @@ class _Running:
         self.cancelled = False
 
 
+class _Invalid(Exception):
+    """A message that did not convert: the JSON-RPC error code and what was wrong."""
+
+    def __init__(self, code: int, message: str) -> None:
+        super().__init__(message)
+        self.code, self.message = code, message
+
+
+def _valid_id(value: object) -> bool:
+    return isinstance(value, int | str) and not isinstance(value, bool)
+
+
+def _why(error: Exception) -> str:
+    """What a conversion error says, on one line: each wrong field and its path
+    (``Position.line should be in range [0:2147483647], but was -1. @ $.params.position``)."""
+
+    def explain(exc: BaseException, type_: type | None) -> str:
+        default = cattrs.v.format_exception(exc, type_)
+        return str(exc) if default == "invalid value" and str(exc) else default
+
+    try:
+        reasons = cattrs.transform_error(error, format_exception=explain)
+    except Exception:  # noqa: BLE001 - not a cattrs error after all
+        reasons = [f"{type(error).__name__}: {error}"]
+    text = "; ".join(reasons) or type(error).__name__
+    return text if len(text) <= MAX_REFUSAL else text[: MAX_REFUSAL - 1] + "…"
+
+
+class _OneLineRefusals(logging.Filter):
+    """pygls logs a request a handler refused (a :class:`JsonRpcException`, such as a bad rename)
+    with a full traceback; that is no bug, so it becomes one warning line."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        error = record.exc_info[1] if record.exc_info else None
+        args: tuple[object, ...] = record.args if isinstance(record.args, tuple) else ()
+        if isinstance(error, JsonRpcException):
+            msg_id = args[0] if args else "?"
+            record.msg, record.args = "request %s refused: %s (%s)", (msg_id, error.message, error.code)
+            record.exc_info, record.exc_text, record.stack_info = None, None, None
+            record.levelno, record.levelname = logging.WARNING, logging.getLevelName(logging.WARNING)
+        elif isinstance(record.msg, str) and record.msg.startswith("Unable to deserialize message"):
+            last = str(args[-1]).strip().splitlines()[-1:] if args else []
+            record.msg, record.args = "unable to convert a message: %s", (last[0] if last else "?",)
+        return True
+
+
+logging.getLogger("pygls.protocol.json_rpc").addFilter(_OneLineRefusals())
+
+
 class SpdlLanguageServer(LanguageServer):
     def __init__(self) -> None:
-        super().__init__("spdl", __version__, text_document_sync_kind=types.TextDocumentSyncKind.Full)
+        converter = default_converter()
+        super().__init__("spdl", __version__, text_document_sync_kind=types.TextDocumentSyncKind.Full,
+                         converter_factory=lambda: converter)
+        #: the protocol's own converter: messages are converted with it outside ``json.loads``
+        self.converter = converter
         self.project = Project()
         self._due = 0.0  # loop time at which the next check may start
         self._wake: asyncio.Event | None = None
@@ -345,22 +417,65 @@ class SpdlLanguageServer(LanguageServer):
 
     def _dispatch(self, body: bytes, frames: FrameReader) -> None:
         try:
-            message = json.loads(body, object_hook=self.protocol.structure_message)
+            data = json.loads(body)
         except ValueError as error:
             logger.error("dropped a message that is not JSON (%s): %.80r", error, body)
             frames.recover(body)
             return
-        except Exception:
-            logger.exception("dropped a message that is no valid JSON-RPC: %.80r", body)
+        except RecursionError:
+            logger.error("dropped a message nested too deeply to read: %.80r", body)
             return
-        if not hasattr(message, "jsonrpc"):
-            logger.error("dropped a message that is no JSON-RPC object: %.80r", body)
+        try:
+            message = self._structure(data)
+        except _Invalid as invalid:
+            self._refuse(data, invalid)
             return
         try:
             self.protocol.handle_message(message)
         except Exception as error:
             logger.exception("unable to handle a message")
             self.report_server_error(error, JsonRpcException)
+
+    def _structure(self, data: object) -> Any:
+        """A parsed message → lsprotocol's type for it, as pygls's ``structure_message`` would make
+        it, but raising :class:`_Invalid` with the reason instead of losing the request."""
+        if not isinstance(data, dict):
+            raise _Invalid(INVALID_REQUEST, f"no JSON-RPC object (a JSON {type(data).__name__})")
+        if data.get("jsonrpc") != "2.0":
+            raise _Invalid(INVALID_REQUEST, 'no JSON-RPC object (it lacks "jsonrpc": "2.0")')
+        if "method" not in data:  # a response to a request of the server's: pygls pairs it with its type
+            try:
+                return self.protocol.structure_message(data)
+            except Exception as error:
+                raise _Invalid(INVALID_PARAMS, f"a response that does not convert: {_why(error)}") from None
+        method = data["method"]
+        if not isinstance(method, str):
+            raise _Invalid(INVALID_REQUEST, "the method must be a string")
+        request = "id" in data
+        if request and not _valid_id(data["id"]):
+            raise _Invalid(INVALID_REQUEST, "the id must be a number or a string")
+        if request and getattr(self.protocol, "_shutdown", False) and method != types.EXIT:
+            raise _Invalid(INVALID_REQUEST, "the server is shutting down")  # pygls would drop it unanswered
+        kind = self.protocol.get_message_type(method) or (JsonRPCRequestMessage if request else JsonRPCNotification)
+        try:
+            return self.converter.structure(data, kind)
+        except Exception as error:
+            raise _Invalid(INVALID_PARAMS, f"invalid params for {method:.80}: {_why(error)}") from None
+
+    def _refuse(self, data: object, invalid: _Invalid) -> None:
+        """Answer a request that did not convert with an error (its id when it has a valid one,
+        else null, as JSON-RPC says); a notification or response is only logged. One line each."""
+        is_request = isinstance(data, dict) and "method" in data and "id" in data
+        if not is_request:
+            what = f"notification {data['method']!r}" if isinstance(data, dict) and "method" in data else "message"
+            logger.warning("dropped a %.80s: %s", what, invalid.message)
+            return
+        assert isinstance(data, dict)
+        msg_id = data["id"] if _valid_id(data["id"]) else None
+        logger.warning("request %r refused: %s (%d)", msg_id, invalid.message, invalid.code)
+        error = types.ResponseError(code=invalid.code, message=invalid.message)
+        # pygls's own way to answer (there is no public one); JSON-RPC answers an unusable id with null
+        self.protocol._send_response(msg_id, error=error)  # type: ignore[arg-type]
 
 
 server = SpdlLanguageServer()
@@ -453,8 +568,11 @@ async def on_highlight(ls: SpdlLanguageServer, params: types.DocumentHighlightPa
 async def on_completion(ls: SpdlLanguageServer, params: types.CompletionParams) -> types.CompletionList:
     path, analysis = await ls.analysis(params.text_document.uri)
     doc = ls.project.documents.get(path)
-    text = doc.text if doc is not None else (analysis.text(path) if analysis is not None else "")
-    lines = LineTable(text, ls.project.encoding)
+    if doc is not None:
+        text, lines = doc.text, doc.lines(ls.project.encoding)
+    else:
+        text = analysis.text(path) if analysis is not None else ""
+        lines = LineTable(text, ls.project.encoding)
     line, column = lines.to_spdl(params.position)
     items = completion.complete(analysis, path, text, lines.offset(line, column), line, column)
     return types.CompletionList(is_incomplete=False, items=items)
@@ -472,10 +590,10 @@ async def on_symbols(ls: SpdlLanguageServer, params: types.DocumentSymbolParams)
 async def on_formatting(ls: SpdlLanguageServer, params: types.DocumentFormattingParams) -> list[types.TextEdit] | None:
     path = uri_to_path(params.text_document.uri)
     doc = ls.project.documents.get(path)
-    if doc is None:
+    if doc is None or oversized(doc.text) is not None:  # not parsed: its diagnostic says why
         return None
-    text, encoding = doc.text, ls.project.encoding
-    return await ls.in_thread(lambda: features.formatting(text, path, LineTable(text, encoding)))
+    text, lines = doc.text, doc.lines(ls.project.encoding)
+    return await ls.in_thread(lambda: features.formatting(text, path, lines))
 
 
 @server.feature(types.TEXT_DOCUMENT_PREPARE_RENAME)
@@ -488,6 +606,10 @@ async def on_prepare_rename(ls: SpdlLanguageServer, params: types.PrepareRenameP
 
 @server.feature(types.TEXT_DOCUMENT_RENAME)
 async def on_rename(ls: SpdlLanguageServer, params: types.RenameParams) -> types.WorkspaceEdit | None:
+    try:
+        features.check_new_name(params.new_name)  # a name the language refuses: at once, whatever the check
+    except features.RenameRefused as refused:
+        raise JsonRpcException(str(refused), code=REQUEST_FAILED) from None
     path, analysis = await ls.settled(params.text_document.uri)  # edits must fit the current text
     if analysis is None:
         return None

@@ -42,16 +42,20 @@ def truss():
 def test_uris_and_paths(tmp_path):
     path = str(tmp_path / "a b.spd")
     assert uri_to_path(path_to_uri(path)) == os.path.normpath(path)
-    assert uri_to_path("untitled:Untitled-1") == "untitled:Untitled-1"
+    # a non-file URI is a pseudo-file named <uri> (the front end neither normalises nor reads relative to it)
+    for uri in ("untitled:Untitled-1", "vscode-vfs://github/o/r/m.spd"):
+        assert uri_to_path(uri) == f"<{uri}>"
+        assert path_to_uri(uri_to_path(uri)) == uri
     assert path_to_uri("untitled:Untitled-1") == "untitled:Untitled-1"
+    assert path_to_uri("<-D n>") == "<-D n>"  # another pseudo-file stays as it is
 
 
 def test_an_untitled_buffer_is_checked():
     project = Project()
     project.open("untitled:Untitled-1", "operation grasp;\njob j { plan { grab } }\n")
-    assert project.refresh() == {"untitled:Untitled-1"}
+    assert project.refresh() == {"<untitled:Untitled-1>"}
     ((path, (_, diagnostics)),) = project.diagnostics().items()
-    assert path == "untitled:Untitled-1" and [d.code for d in diagnostics] == ["E101"]
+    assert path == "<untitled:Untitled-1>" and [d.code for d in diagnostics] == ["E101"]
     assert project.uri(path) == "untitled:Untitled-1"
 
 
