@@ -41,6 +41,7 @@ from spdl.cli.common import (
     CommandFailed,
     Output,
     Source,
+    StdoutFailed,
     UsageError,
     count_arg,
     error,
@@ -48,6 +49,7 @@ from spdl.cli.common import (
     positive_arg,
     print_diagnostics,
     read_source,
+    reason,
 )
 from spdl.diagnostics import SpdlError
 
@@ -58,7 +60,45 @@ _INVALID_CHOICE = re.compile(r"argument (?P<what>[^:]+): invalid choice: '(?P<gi
 
 
 class _Parser(argparse.ArgumentParser):
-    """Usage errors say which subcommand's ``--help`` to read, and suggest a close name."""
+    """Usage errors say which subcommand's ``--help`` to read, and suggest a close name; no option may
+    be abbreviated (``--gant`` is not ``--gantt``: an abbreviation would change meaning when an option
+    is added)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def parse_args(self, args=None, namespace=None):  # type: ignore[override]
+        """As argparse's, but an unknown argument is reported by the subcommand it was given to."""
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            parser = self._chosen(parsed)
+            parser.error(parser._unknown(extras))
+        return parsed
+
+    def _chosen(self, parsed: argparse.Namespace) -> _Parser:
+        """The subcommand's parser (this one when no command was given)."""
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = action.choices.get(getattr(parsed, action.dest, None) or "")
+                if isinstance(chosen, _Parser):
+                    return chosen
+        return self
+
+    def _unknown(self, extras: list[str]) -> str:
+        """``unknown option `--time-limt`; did you mean `--time-limit`?`` (or an unexpected argument)."""
+        option = next((e for e in extras if e.startswith("-") and e != STDIN), None)
+        if option is None:
+            return f"unexpected argument `{extras[0]}`"
+        name = option.split("=", 1)[0] if option.startswith("--") else option
+        known = [s for a in self._actions for s in a.option_strings]
+        text = f"unknown option `{name}`"
+        if name in ("-D", "--define", "--include-path") and self.prog != "spdl":
+            return text + f": `{self.prog}` reads no model (only the commands that read one take it)"
+        close = difflib.get_close_matches(name, known, n=1, cutoff=0.6)
+        if close:
+            text += f"; did you mean `{close[0]}`?"
+        return text
 
     def error(self, text: str):  # type: ignore[override]
         found = _INVALID_CHOICE.search(text)
@@ -88,19 +128,23 @@ def build_parser() -> argparse.ArgumentParser:
                         help="colour diagnostics: auto (only on a terminal, default), always, never")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
 
-    common = argparse.ArgumentParser(add_help=False)
+    common = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
     common.add_argument("--color", choices=("auto", "always", "never"), default=argparse.SUPPRESS,
                         help="colour diagnostics: auto (only on a terminal, default), always, never")
-    common.add_argument("-D", "--define", action="append", metavar="NAME=VALUE", default=argparse.SUPPRESS,
-                        help="override a top-level `param` of the model with an .spd value (repeatable; "
-                             "commands that read one model)")
-    common.add_argument("--include-path", action="append", metavar="DIR", default=argparse.SUPPRESS,
-                        help="a folder includes may also read from (repeatable; by default only the top "
-                             "file's folder and below: docs/language.md, Include)")
+    # only on the commands that read (compile) a model: not schema, import, fmt, lsp
+    reading = argparse.ArgumentParser(add_help=False, allow_abbrev=False)
+    reading.add_argument("-D", "--define", action="append", metavar="NAME=VALUE", default=argparse.SUPPRESS,
+                         help="override a top-level `param` of the model with an .spd value (repeatable)")
+    reading.add_argument("--include-path", action="append", metavar="DIR", default=argparse.SUPPRESS,
+                         help="a folder includes may also read from (repeatable; by default only the top "
+                              "file's folder and below: docs/language.md, Include)")
 
-    def command(name: str, func: Callable[[argparse.Namespace], int], help: str, description: str):
+    def command(name: str, func: Callable[[argparse.Namespace], int], help: str, description: str, *,
+                model: bool = True):
+        """A subcommand; ``model=False`` for one that reads no model (no -D, no --include-path)."""
+        parents = [common, reading] if model else [common]
         # typeshed types `parents` as the subparsers' parser_class; argparse takes any ArgumentParser
-        p = sub.add_parser(name, help=help, description=description, parents=[common])  # type: ignore[list-item]
+        p = sub.add_parser(name, help=help, description=description, parents=parents)  # type: ignore[arg-type]
         p.set_defaults(func=func)
         return p
 
@@ -131,6 +175,9 @@ def _main(argv: list[str]) -> int:
         parser.print_help(sys.stderr)
         return EXIT_USAGE
     _tolerant_streams()
+    stdout = sys.stdout
+    if stdout is sys.__stdout__ and stdout is not None:
+        sys.stdout = _GuardedStdout(stdout)  # type: ignore[assignment]
     try:
         code = args.func(args)
         sys.stdout.flush()
@@ -141,6 +188,8 @@ def _main(argv: list[str]) -> int:
         error(str(failure))
         return EXIT_USAGE
     except CommandFailed as failure:
+        if isinstance(failure, StdoutFailed):
+            _silence_stdout()
         error(str(failure))
         return EXIT_ERRORS
     except SpdlError as failure:  # an API call refused its input: show what it found
@@ -152,6 +201,36 @@ def _main(argv: list[str]) -> int:
     except Exception as failure:
         message(f"internal error: {type(failure).__name__}: {failure} (please report this)")
         return EXIT_INTERNAL
+    finally:
+        if isinstance(sys.stdout, _GuardedStdout):
+            sys.stdout = stdout
+
+
+class _GuardedStdout:
+    """Standard output whose failed writes (``> /dev/full``: no space left) are a one-line error,
+    not a traceback; a broken pipe (``| head``) stays a :class:`BrokenPipeError`, quiet as usual."""
+
+    def __init__(self, stream) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except BrokenPipeError:
+            raise
+        except OSError as failure:
+            raise StdoutFailed(f"cannot write to standard output: {reason(failure)}") from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except BrokenPipeError:
+            raise
+        except OSError as failure:
+            raise StdoutFailed(f"cannot write to standard output: {reason(failure)}") from None
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
 
 
 def _tolerant_streams() -> None:

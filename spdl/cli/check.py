@@ -12,7 +12,9 @@ from spdl.cli.common import (
     EXIT_USAGE,
     STDIN,
     STDIN_NAME,
+    CommandFailed,
     Output,
+    check_output_path,
     compile_text,
     compiled_model,
     defines,
@@ -21,8 +23,9 @@ from spdl.cli.common import (
     message,
     print_diagnostics,
     read_source,
-    reason,
+    refuse_replacing_inputs,
     stdin_once,
+    write_file,
 )
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.lang.render import FORMATS
@@ -67,6 +70,7 @@ def cmd_schema(args) -> int:
     from spdl import api
 
     kind = "schedule" if args.schedule else "snapshot" if args.snapshot else "model"
+    check_output_path(args.output)
     Output(args.output).write_text(json.dumps(api.schema(kind), indent=2, ensure_ascii=False))
     return EXIT_OK
 
@@ -74,6 +78,8 @@ def cmd_schema(args) -> int:
 def cmd_graph(args) -> int:
     from spdl.lang.graph import to_dot
 
+    refuse_replacing_inputs({"-o": args.output}, {"FILE": args.file})
+    check_output_path(args.output)
     model = compiled_model(args)
     if model is None:
         return EXIT_ERRORS
@@ -118,11 +124,10 @@ def cmd_fmt(args) -> int:
         elif differs and args.check:
             print(f"would reformat {arg}")
         elif differs:
-            try:
-                with open(arg, "w", encoding="utf-8", newline="") as handle:
-                    handle.write(formatted)
-            except OSError as failure:
-                error(f"cannot write {arg}: {reason(failure)}")
+            try:  # atomically: a failed write (a full disk) leaves the file as it was
+                write_file(arg, formatted)
+            except CommandFailed as failure:
+                error(str(failure))
                 failed += 1
                 continue
             print(f"reformatted {arg}")
@@ -158,15 +163,16 @@ def add_commands(command) -> None:
                         "sarif (SARIF 2.1.0), github (GitHub Actions annotations)")
 
     p = command("fmt", cmd_fmt, "format models in place",
-                "Format .spd files in place (only files that change are written). "
-                "`-` formats standard input to standard output.")
+                "Format .spd files in place (only files that change are written, each atomically: a failed "
+                "write leaves the file as it was). `-` formats standard input to standard output.", model=False)
     p.add_argument("files", nargs="+", metavar="FILE", help="a .spd file, or - for standard input")
     p.add_argument("--check", action="store_true",
                    help="change nothing; list the files that would be reformatted and exit 1 if there are any")
 
     p = command("schema", cmd_schema, "print a JSON Schema (the IR, a schedule, a snapshot)",
                 "Print the JSON Schema of the IR, i.e. of `spdl compile --target json` output; with --schedule, "
-                "of a schedule (`spdl solve -o`, `spdl verify`); with --snapshot, of a snapshot (`--state`).")
+                "of a schedule (`spdl solve -o`, `spdl verify`); with --snapshot, of a snapshot (`--state`).",
+                model=False)
     which = p.add_mutually_exclusive_group()
     which.add_argument("--schedule", action="store_true", help="the schema of a schedule file")
     which.add_argument("--snapshot", action="store_true", help="the schema of a snapshot file")

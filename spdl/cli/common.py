@@ -4,10 +4,14 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import shutil
+import stat
 import sys
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
@@ -31,6 +35,11 @@ class UsageError(Exception):
 
 class CommandFailed(Exception):
     """Reported as ``error: <message>`` with exit code 1."""
+
+
+class StdoutFailed(CommandFailed):
+    """Standard output could not be written (``> /dev/full``, a full disk): exit 1, and stdout is
+    then silenced so that Python's own flush at exit does not fail again."""
 
 
 # ------------------------------------------------------------------ input
@@ -141,7 +150,19 @@ def load_model(args, arg: str):
     report(args, compilation.diagnostics, sources)
     if not compilation.ok:
         return None
+    for included in list(compilation.expanded.files)[1:]:  # the root was checked before the work
+        if not included.startswith("<"):
+            refuse_replacing_inputs(outputs_of(args), {"include": included})
     return compilation.model, sources
+
+
+#: the options that name a file a command writes (by their ``args`` names)
+OUTPUT_OPTIONS = {"output": "-o", "gantt": "--gantt", "map": "--map", "log": "--log", "plot": "--plot"}
+
+
+def outputs_of(args) -> dict[str, str | None]:
+    """The files the command was asked to write, by option (for :func:`refuse_replacing_inputs`)."""
+    return {option: getattr(args, dest, None) for dest, option in OUTPUT_OPTIONS.items()}
 
 
 def compiled_model(args):
@@ -205,7 +226,7 @@ def load_with_state(args):
 
 # ----------------------------------------------------------------- output
 class Output:
-    """Where a command's result goes: a file (``-o``) or stdout."""
+    """Where a command's result goes: a file (``-o``, written atomically) or stdout."""
 
     def __init__(self, path: str | None):
         self.path = None if path in (None, STDIN) else path
@@ -217,11 +238,156 @@ class Output:
             sys.stdout.write(text)
             sys.stdout.flush()
             return
+        write_file(self.path, text)
+
+
+@dataclass
+class Staged:
+    """A write in progress: the command writes ``path`` (and any sibling files beside it, e.g. PRISM's
+    ``.sta``, ``.lab``); they replace the files of the same names beside the target only when all went well."""
+
+    path: str
+    target: str
+    #: the files put in place, by their final names (filled when the block ends without an error)
+    written: list[str] = field(default_factory=list)
+
+
+@contextlib.contextmanager
+def atomic_output(path: str, *, replace: Iterable[str] | bool = True) -> Iterator[Staged]:
+    """Write a user's file so that it is never lost: the block writes ``staged.path`` (same name, in a
+    temporary folder beside the target, so on the same file system), every file it wrote is flushed to
+    disk and then renamed over its target (``os.replace``: the old file or the new one, never half of
+    either), keeping the old file's permission bits. On any failure the temporaries are removed, the old
+    files are left as they were and a :class:`CommandFailed` (exit 1) says why. Devices and pipes
+    (``/dev/null``, ``/dev/stdout``) are written directly. A symbolic link is followed (the link stays).
+
+    ``replace``: which existing files beside the target the block may replace besides ``path`` itself
+    (``True``: any; else their names): one it writes that already exists and is not among them is a
+    :class:`UsageError` and nothing is replaced."""
+    real = os.path.realpath(path)
+    if os.path.exists(real) and not os.path.isfile(real):  # a device, a FIFO, a terminal
+        staged = Staged(path, path)
         try:
-            with open(self.path, "w", encoding="utf-8", newline="") as handle:
-                handle.write(text)
-        except OSError as error:
-            raise CommandFailed(f"cannot write {self.path}: {reason(error)}") from None
+            yield staged
+        except BrokenPipeError:
+            raise
+        except OSError as failure:
+            raise CommandFailed(f"cannot write {path}: {reason(failure)}") from None
+        staged.written = [path]
+        return
+    folder = os.path.dirname(real) or "."
+    try:
+        temporary = tempfile.mkdtemp(prefix=".spdl-write-", dir=folder)
+    except OSError as failure:
+        raise CommandFailed(f"cannot write {path}: {reason(failure)}") from None
+    staged = Staged(os.path.join(temporary, os.path.basename(real)), real)
+    try:
+        try:
+            yield staged
+            names = sorted(sorted(os.listdir(temporary)), key=lambda n: n == os.path.basename(real))  # named last
+            allowed = None if replace is True else {os.path.basename(real)} | {os.path.basename(p) for p in replace or ()}
+            clashes = [os.path.join(os.path.dirname(path), n) for n in names
+                       if allowed is not None and n not in allowed and os.path.lexists(os.path.join(folder, n))]
+            refuse_replacing_siblings(path, clashes)
+            for name in names:
+                written, destination = os.path.join(temporary, name), os.path.join(folder, name)
+                _keep_mode(written, destination)
+                _fsync(written)
+            for name in names:
+                os.replace(os.path.join(temporary, name), os.path.join(folder, name))
+            _fsync(folder)
+        except BrokenPipeError:
+            raise
+        except OSError as failure:
+            raise CommandFailed(f"cannot write {path}: {reason(failure)}") from None
+    finally:
+        shutil.rmtree(temporary, ignore_errors=True)
+    # as the user named them: beside the path given, unless that is a link to another folder
+    base = os.path.dirname(path) if os.path.samefile(os.path.dirname(path) or ".", folder) else folder
+    staged.written = [path if n == os.path.basename(real) else os.path.join(base, n)
+                      for n in sorted(names, key=lambda n: n != os.path.basename(real))]
+
+
+def _keep_mode(written: str, destination: str) -> None:
+    """The permission bits of the file being replaced (a new file keeps the umask's)."""
+    try:
+        mode = stat.S_IMODE(os.stat(destination).st_mode)
+    except OSError:
+        return
+    os.chmod(written, mode)
+
+
+def _fsync(path: str) -> None:
+    """Flush a file (or a folder's entries) to disk; a file system that cannot fsync a folder is let be."""
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    except OSError:
+        if not os.path.isdir(path):
+            raise
+    finally:
+        os.close(fd)
+
+
+def write_file(path: str, data: str | bytes) -> None:
+    """``data`` to ``path`` atomically (:func:`atomic_output`): text as UTF-8, newlines as given."""
+    with atomic_output(path) as staged:
+        if isinstance(data, bytes):
+            with open(staged.path, "wb") as handle:
+                handle.write(data)
+        else:
+            with open(staged.path, "w", encoding="utf-8", newline="") as handle:
+                handle.write(data)
+
+
+def save_figure(figure, path: str, **options) -> None:
+    """A matplotlib figure saved atomically (:func:`atomic_output`), in the format ``path``'s suffix names."""
+    fmt = Path(path).suffix.lower().lstrip(".") or None
+    with atomic_output(path) as staged:
+        figure.savefig(staged.path, format=fmt, **options)
+
+
+def same_file(a: str, b: str) -> bool:
+    """Whether two paths name one file (symbolic links, ``./m.spd`` and ``m.spd``, hard links)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return os.path.realpath(a) == os.path.realpath(b)
+
+
+def refuse_replacing_siblings(path: str, siblings: Iterable[str], option: str = "--overwrite") -> None:
+    """A usage error (exit 2, before any work) when files written beside ``path`` without being named
+    (PRISM's ``.sta``, ``.lab``, ... beside ``-o x.tra``) exist already and ``option`` was not given."""
+    existing = [s for s in siblings if os.path.lexists(s)]
+    if existing:
+        them = "it" if len(existing) == 1 else "them"
+        raise UsageError(f"{path} comes with {', '.join(existing)}, which already exist{'s' if len(existing) == 1 else ''}: "
+                         f"refusing to replace {them} ({option} replaces {them})")
+
+
+def refuse_replacing_inputs(outputs: Mapping[str, str | None | Iterable[str]],
+                            inputs: Mapping[str, str | None]) -> None:
+    """A usage error (exit 2, before any work) when an output (``{option: path or paths}``) would
+    replace an input (``{what: path}``, e.g. ``{"FILE": "m.spd", "--state": "s.json"}``) or another
+    output; standard input and output (``-``) are never files."""
+    given: list[tuple[str, str]] = []
+    for option, paths in outputs.items():
+        if paths is None:
+            continue
+        for p in ([paths] if isinstance(paths, str) else paths):
+            if p != STDIN:
+                given.append((option, p))
+    read = [(what, p) for what, p in inputs.items() if p is not None and p != STDIN]
+    for option, out in given:
+        for what, arg in read:
+            if os.path.exists(out) and same_file(out, arg):
+                named = {"FILE": f"the input {arg}", "--state": f"the snapshot {arg} (--state)",
+                         "include": f"the included file {arg}"}.get(what, f"{what} {arg}")
+                raise UsageError(f"{option} {out} would replace {named}: write to another file")
+    for i, (option, out) in enumerate(given):
+        for other, second in given[i + 1:]:
+            if same_file(out, second):
+                raise UsageError(f"{option} {out} and {other} {second} are the same file: give two different files")
 
 
 def check_output_path(path: str | None, suffixes: Sequence[str] = (), *, option: str = "-o",

@@ -11,7 +11,7 @@ from spdl.cli.common import (
     EXIT_OK,
     EXIT_USAGE,
     STDIN,
-    CommandFailed,
+    atomic_output,
     check_output_path,
     duration_arg,
     error,
@@ -20,7 +20,8 @@ from spdl.cli.common import (
     num,
     print_json,
     print_table,
-    reason,
+    refuse_replacing_inputs,
+    refuse_replacing_siblings,
     report,
     rounding_text,
 )
@@ -50,7 +51,11 @@ def cmd_compile(args) -> int:
         error(str(failure))
         return EXIT_USAGE
     if to_file:
+        refuse_replacing_inputs({"-o": args.output}, {"FILE": args.file})
         check_output_path(args.output)
+        siblings = _siblings(backend, args.output)
+        if not args.overwrite:
+            refuse_replacing_siblings(args.output, siblings)
     loaded = load_model(args, args.file)
     if loaded is None:
         return EXIT_ERRORS
@@ -74,13 +79,22 @@ def cmd_compile(args) -> int:
         backend.write(result, sys.stdout)
         sys.stdout.flush()
         return EXIT_OK
-    try:
-        backend.write(result, args.output)
-    except OSError as failure:
-        raise CommandFailed(f"cannot write {args.output}: {reason(failure)}") from None
+    with atomic_output(args.output, replace=True if args.overwrite else siblings) as staged:
+        backend.write(result, staged.path)
+    if len(staged.written) > 1:
+        message(f"wrote {', '.join(staged.written)}")
     if callable(summary):
         _print_summary(args, backend, summary(result), args.output)
     return EXIT_OK
+
+
+def _siblings(backend, path: str) -> list[str]:
+    """The files a target writes for ``-o path`` besides it (the MDP's PRISM export: .sta, .lab, ...)."""
+    if backend.name == "mdp":
+        from spdl.mdp.export import files_for
+
+        return [f for f in files_for(path) if f != path]
+    return []
 
 
 def _print_summary(args, backend, data: dict, written: str | None) -> None:
@@ -172,3 +186,6 @@ def add_commands(command) -> None:
                    help="the duration statistic of integer targets (cpsat): mean or a percentile pNN, e.g. p90 or p99.5")
     p.add_argument("--format", choices=("text", "json"), default="text",
                    help="how targets with a summary (cpsat) print it: a table (default) or JSON")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace existing files a target writes beside OUT without being named (the mdp "
+                        "target's OUT.tra comes with OUT.sta, .lab, .srew and .trew); refused by default")

@@ -20,7 +20,9 @@ from spdl.cli.common import (
     positive_arg,
     print_json,
     print_table,
+    refuse_replacing_inputs,
     report,
+    save_figure,
     seed_arg,
 )
 from spdl.diagnostics import SpdlError
@@ -60,6 +62,7 @@ def cmd_execute(args) -> int:
 
     names = policies_arg(args.policy)
     if args.plot:
+        refuse_replacing_inputs({"--plot": args.plot}, {"FILE": args.file})
         check_output_path(args.plot, (".png", ".svg", ".pdf"), option="--plot", what="a")
     loaded = load_model(args, args.file)
     if loaded is None:
@@ -166,9 +169,7 @@ def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str)
     ax.legend(loc="lower right")
     fig.tight_layout()
     try:
-        fig.savefig(path, dpi=120)
-    except OSError as failure:
-        raise CommandFailed(f"cannot write {path}: {failure}") from None
+        save_figure(fig, path, dpi=120)  # atomically, a failure a one-line error
     finally:
         plt.close(fig)
 

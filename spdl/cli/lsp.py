@@ -18,5 +18,5 @@ def add_commands(command) -> None:
     p = command("lsp", cmd_lsp, "run the language server (for editors)",
                 "Run the spdl language server over standard input and output (LSP), for editors: "
                 "diagnostics, hover, definition, references, completion, outline, formatting and rename. "
-                "Needs the `lsp` extra: pip install 'spdl[lsp]'. See docs/editors.md.")
+                "Needs the `lsp` extra: pip install 'spdl[lsp]'. See docs/editors.md.", model=False)
     p.add_argument("--stdio", action="store_true", help="accepted for clients that pass it; stdio is the only transport")

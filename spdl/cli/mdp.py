@@ -3,11 +3,13 @@
 
 from __future__ import annotations
 
+import contextlib
+
 from spdl.cli.common import (
     EXIT_ERRORS,
     EXIT_OK,
-    CommandFailed,
     UsageError,
+    atomic_output,
     check_output_path,
     count_arg,
     error,
@@ -16,7 +18,8 @@ from spdl.cli.common import (
     positive_arg,
     print_json,
     print_table,
-    reason,
+    refuse_replacing_inputs,
+    refuse_replacing_siblings,
     small_probability_arg,
 )
 
@@ -34,7 +37,15 @@ DESCRIPTION = ("Build the exact Markov decision process of a model (discrete tim
 def cmd_mdp(args) -> int:
     from spdl import api
 
+    files: list[str] = []
+    if args.output is not None:
+        from spdl.mdp.export import files_for
+
+        files = files_for(args.output)
+        refuse_replacing_inputs({"-o": files}, {"FILE": args.file, "--state": args.state})
     check_output_path(args.output, EXPORT_SUFFIXES, what="a")
+    if args.output is not None and not args.overwrite:
+        refuse_replacing_siblings(args.output, files[1:])
     loaded = load_with_state(args)
     if loaded is None:
         return EXIT_ERRORS
@@ -42,17 +53,20 @@ def cmd_mdp(args) -> int:
 
     from spdl.mdp.build import MdpError
 
-    try:
-        result = api.mdp(model, max_states=args.max_states, tick=args.tick, commit=args.commit,
-                         restarts=args.restarts, advance=args.advance, tail=args.tail, tolerance=args.tolerance,
-                         force=args.force, export=args.output, progress=None)
-    except api.ArgumentError as failure:
-        raise UsageError(str(failure)) from None
-    except MdpError as failure:
-        error(str(failure))
-        return EXIT_ERRORS
-    except OSError as failure:
-        raise CommandFailed(f"cannot write {args.output}: {reason(failure)}") from None
+    # the export is staged beside OUT and put in place when it is complete
+    exporting = atomic_output(args.output, replace=True if args.overwrite else files) if args.output else None
+    with exporting or contextlib.nullcontext() as staged:
+        try:
+            result = api.mdp(model, max_states=args.max_states, tick=args.tick, commit=args.commit,
+                             restarts=args.restarts, advance=args.advance, tail=args.tail, tolerance=args.tolerance,
+                             force=args.force, export=staged.path if staged else None, progress=None)
+        except api.ArgumentError as failure:
+            raise UsageError(str(failure)) from None
+        except MdpError as failure:
+            error(str(failure))
+            return EXIT_ERRORS
+    if staged is not None:  # the files by the names they now have
+        result.summary["written"] = list(staged.written)
     if args.format == "json":
         print_json(result.summary)
         return EXIT_OK
@@ -122,4 +136,8 @@ def add_commands(command) -> None:
     p.add_argument("--force", action="store_true",
                    help="build even when the size estimate exceeds --max-states (building still stops there)")
     p.add_argument("-o", "--output", metavar="OUT",
-                   help="also export the MDP: OUT.drn (Storm), OUT.tra (PRISM explicit files) or OUT.npz")
+                   help="also export the MDP: OUT.drn (Storm), OUT.tra (PRISM explicit files: also OUT.trew, "
+                        "OUT.sta, OUT.lab, OUT.srew) or OUT.npz; the files written are listed")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace existing OUT.trew, .sta, .lab, .srew beside OUT.tra (refused by default: "
+                        "only OUT itself is replaced)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import sys
@@ -16,6 +17,7 @@ from spdl.cli.common import (
     Output,
     Reported,
     UsageError,
+    atomic_output,
     check_output_path,
     console,
     count_arg,
@@ -30,6 +32,7 @@ from spdl.cli.common import (
     read_json,
     read_source,
     reason,
+    refuse_replacing_inputs,
     report,
     rounding_text,
     seconds_arg,
@@ -46,9 +49,13 @@ SCHEDULE_SUFFIXES = (".json",)
 def cmd_solve(args) -> int:
     from spdl import api
 
+    refuse_replacing_inputs({"-o": args.output, "--gantt": args.gantt, "--map": args.map, "--log": args.log},
+                            {"FILE": args.file, "--state": args.state})
     check_output_path(args.output, SCHEDULE_SUFFIXES, what="a")
     if args.gantt is not None:
         _check_gantt(args.gantt)
+    if args.log is not None:
+        check_output_path(args.log, option="--log")
     loaded = load_with_state(args)
     if loaded is None:
         return EXIT_ERRORS
@@ -90,8 +97,9 @@ def cmd_solve(args) -> int:
 
 class _Reporter:
     """Live progress of a solve: on a terminal a rich status line (elapsed, best, bound, gap, phase), elsewhere
-    a line per improvement on standard error; with ``--log FILE`` every event as a JSON line. It is the solve's
-    ``on_solution`` callback, and its ``progress`` method the ``on_progress`` one (phases and bounds)."""
+    a line per improvement on standard error; with ``--log FILE`` every event as a JSON line (written to a
+    temporary beside FILE that replaces it when the solve ends, so an old log is never half overwritten).
+    It is the solve's ``on_solution`` callback, and its ``progress`` method the ``on_progress`` one."""
 
     def __init__(self, criterion: str, live: bool, log: str | None):
         self.criterion, self.live, self.log_path = criterion, live, log
@@ -100,14 +108,19 @@ class _Reporter:
         self.bound: float | None = None
         self.phase = "compile"
         self.log = None
+        self.staging: contextlib.ExitStack | None = None
+        self.log_failed: OSError | None = None
         self.status = None
         self.seen_progress = False
 
     def __enter__(self):
         if self.log_path is not None:
+            self.staging = contextlib.ExitStack()
+            staged = self.staging.enter_context(atomic_output(self.log_path))
             try:
-                self.log = open(self.log_path, "w", encoding="utf-8")  # noqa: SIM115 (closed in __exit__)
+                self.log = open(staged.path, "w", encoding="utf-8")  # noqa: SIM115 (closed in __exit__)
             except OSError as failure:
+                self.staging.close()
                 raise CommandFailed(f"cannot write {self.log_path}: {reason(failure)}") from None
         if self.live and stderr().isatty():
             from rich.console import Console
@@ -118,11 +131,24 @@ class _Reporter:
             self.status.start()
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, kind, value, traceback) -> None:
         if self.status is not None:
             self.status.stop()
-        if self.log is not None:
+        if self.log is None or self.staging is None:
+            return
+        try:
             self.log.close()
+        except OSError as failure:
+            self.log_failed = self.log_failed or failure
+        if self.log_failed is not None:  # nothing replaces the old log: a failure inside the staging block
+            failure = self.log_failed
+            with contextlib.suppress(CommandFailed):
+                self.staging.__exit__(type(failure), failure, None)
+            if kind is None:
+                raise CommandFailed(f"cannot write {self.log_path}: {reason(failure)}")
+            return
+        # the log of a solve that ended (with a schedule or a reason) is put in place
+        self.staging.close()
 
     def _line(self):
         from rich.text import Text
@@ -140,9 +166,14 @@ class _Reporter:
             gap = None
             if self.best is not None and self.bound is not None and self.best:
                 gap = max(0.0, (self.best - self.bound) / abs(self.best))
-            self.log.write(json.dumps({"time": round(seconds, 4), "objective": self.best, "bound": self.bound,
-                                       "gap": gap, "phase": self.phase}) + "\n")
-            self.log.flush()
+            if self.log_failed is not None:
+                return
+            try:  # a failure is reported when the solve ends (not from inside the solver's callback)
+                self.log.write(json.dumps({"time": round(seconds, 4), "objective": self.best, "bound": self.bound,
+                                           "gap": gap, "phase": self.phase}) + "\n")
+                self.log.flush()
+            except OSError as failure:
+                self.log_failed = failure
 
     def __call__(self, seconds: float, value: float) -> None:  # on_solution: every method that reports
         if self.seen_progress:
@@ -212,16 +243,17 @@ def _check_gantt(path: str, option: str = "--gantt") -> None:
 
 
 def _write_gantt(model, schedule, path: str, kind: str = "gantt") -> None:
+    """The chart or the map, drawn to a temporary beside ``path`` (same name, so the same format)
+    that replaces ``path`` once complete."""
     from spdl.scheduling.gantt import plot_gantt, plot_map
 
-    try:
-        (plot_map if kind == "map" else plot_gantt)(model, schedule, path)
-    except RuntimeError as failure:  # matplotlib is missing
-        raise CommandFailed(str(failure)) from None
-    except ValueError as failure:
-        raise UsageError(str(failure)) from None
-    except OSError as failure:
-        raise CommandFailed(f"cannot write {path}: {reason(failure)}") from None
+    with atomic_output(path) as staged:
+        try:
+            (plot_map if kind == "map" else plot_gantt)(model, schedule, staged.path)
+        except RuntimeError as failure:  # matplotlib is missing
+            raise CommandFailed(str(failure)) from None
+        except ValueError as failure:
+            raise UsageError(str(failure)) from None
 
 
 def methods_text() -> str:
@@ -278,6 +310,7 @@ def cmd_import(args) -> int:
 
     from spdl.lang.importers import import_fjsp, import_jsp
 
+    refuse_replacing_inputs({"-o": args.output}, {"FILE": args.file})
     check_output_path(args.output, (".spd",), what="an")
     source = read_source(args.file)
     if source.text is None:
@@ -343,7 +376,7 @@ def add_commands(command) -> None:
 
     p = command("import", cmd_import, "import a job-shop benchmark as a model",
                 "Convert a benchmark instance to .spd text: jsp (OR-Library job shop, e.g. ft06) or "
-                "fjsp (Brandimarte flexible job shop, .fjs).")
+                "fjsp (Brandimarte flexible job shop, .fjs).", model=False)
     p.add_argument("kind", choices=("jsp", "fjsp"), help="the benchmark format")
     p.add_argument("file", metavar="FILE", help="the benchmark file, or - for standard input")
     p.add_argument("-o", "--output", metavar="OUT.spd", help="write here instead of standard output")

@@ -19,7 +19,9 @@ from spdl.cli.common import (
     print_json,
     print_table,
     read_source,
+    refuse_replacing_inputs,
     report,
+    save_figure,
     seconds_arg,
     seed_arg,
 )
@@ -39,6 +41,7 @@ def cmd_sweep(args) -> int:
     if args.execute and args.execute not in POLICIES:
         raise UsageError(f"unknown policy `{args.execute}`; use {', '.join(POLICIES)}")
     if args.plot:
+        refuse_replacing_inputs({"--plot": args.plot}, {"FILE": args.file})
         check_output_path(args.plot, (".png", ".svg", ".pdf"), option="--plot", what="a")
     source = read_source(args.file)
     if source.text is None:
@@ -104,8 +107,10 @@ def plot_pareto(path: str, results, front, names) -> None:
     ax.set_title("design points (red: Pareto front)")
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, dpi=120)  # atomically, a failure a one-line error
+    finally:
+        plt.close(fig)
 
 
 def add_commands(command) -> None:
@@ -122,8 +127,10 @@ def add_commands(command) -> None:
     p.add_argument("--time-limit", type=seconds_arg, default=5.0, metavar="S", help="seconds per solve (default 5)")
     p.add_argument("--replan-time", type=seconds_arg, default=0.5, metavar="S", help="with --execute replan")
     p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT", help="mean (default) or pNN")
-    p.add_argument("--seed", type=seed_arg, default=0, metavar="S")
+    p.add_argument("--seed", type=seed_arg, default=0, metavar="S",
+                   help="the seed of each point's solve, and of its episodes with --execute (default 0)")
     p.add_argument("-j", "--workers", type=count_arg, default=1, metavar="K", help="local worker processes")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the points on Ray: local, auto or an address")
     p.add_argument("--plot", metavar="FILE", help="a Pareto plot (makespan against energy) to .png, .svg or .pdf")
-    p.add_argument("--format", choices=("text", "csv", "json"), default="text")
+    p.add_argument("--format", choices=("text", "csv", "json"), default="text",
+                   help="text (a table, default), csv (one row per point) or json, on standard output")

@@ -160,6 +160,19 @@ def valuations(mdp: Mdp) -> np.ndarray:
     return out
 
 
+#: the files of a PRISM export, in the order :func:`write_prism` writes them
+PRISM_SUFFIXES = (".tra", ".trew", ".sta", ".lab", ".srew")
+
+
+def files_for(path: str) -> list[str]:
+    """The files an export to ``path`` writes (known before building, so that a command can refuse to
+    replace existing ones it was not given): ``path``, and for ``.tra`` its four siblings."""
+    if Path(path).suffix.lower() != ".tra":
+        return [path]
+    stem = path[: -len(Path(path).suffix)]
+    return [path] + [stem + suffix for suffix in PRISM_SUFFIXES[1:]]
+
+
 def write_prism(mdp: Mdp, path: str | os.PathLike) -> list[str]:
     """``path`` ends in ``.tra``; writes it and its ``.sta``, ``.lab``, ``.srew`` and ``.trew``
     siblings. Returns the files written."""
