@@ -5,40 +5,71 @@ Every command is a function here: :func:`check`, :func:`compile`, :func:`solve`,
 stays light: OR-Tools, Gymnasium and scipy load inside the functions that need them.
 """
 
-import types as _types
+from __future__ import annotations
 
-from spdl.api import (
-    ArgumentError,
-    Compilation,
-    InvalidScheduleError,
-    MdpResult,
-    StateError,
-    check,
-    compile,
-    compile_source,
-    load,
-    loads,
-    schema,
-    simulate,
-    solve,
-    validate,
-    verify,
-)
-from spdl.api import mdp as _solve_mdp
-from spdl.diagnostics import Diagnostic, Severity, Span, SpdlError
-from spdl.ir import Model
-from spdl.lang.format import format_source
-from spdl.lang.unparse import dumps
+import importlib as _importlib
+import types as _types
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
+
+#: every public name, and the module it comes from: loaded on first use (PEP 562), so ``import spdl`` and the
+#: command line's start (``spdl --version``) pay for none of pydantic, networkx, numpy or Lark
+_EXPORTS = {
+    **dict.fromkeys(("ArgumentError", "Compilation", "InvalidScheduleError", "MdpResult", "StateError", "check",
+                     "compile", "compile_source", "load", "loads", "schema", "simulate", "solve", "validate",
+                     "verify"), "spdl.api"),
+    **dict.fromkeys(("Diagnostic", "Severity", "Span", "SpdlError"), "spdl.diagnostics"),
+    "Model": "spdl.ir",
+    "format_source": "spdl.lang.format",
+    "dumps": "spdl.lang.unparse",
+}
+
+if TYPE_CHECKING:
+    from spdl.api import (
+        ArgumentError,
+        Compilation,
+        InvalidScheduleError,
+        MdpResult,
+        StateError,
+        check,
+        compile,
+        compile_source,
+        load,
+        loads,
+        schema,
+        simulate,
+        solve,
+        validate,
+        verify,
+    )
+    from spdl.diagnostics import Diagnostic, Severity, Span, SpdlError
+    from spdl.ir import Model
+    from spdl.lang.format import format_source
+    from spdl.lang.unparse import dumps
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'spdl' has no attribute {name!r}")
+    value = getattr(_importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
 
 
 class _CallableMdpPackage(_types.ModuleType):
     """``spdl.mdp`` is both the package of the MDP backend and the API function :func:`spdl.api.mdp`:
     importing the subpackage rebinds the name ``spdl.mdp``, so the package itself is made callable."""
 
-    def __call__(self, *args, **kwargs) -> MdpResult:
-        return _solve_mdp(*args, **kwargs)
+    def __call__(self, *args: Any, **kwargs: Any) -> MdpResult:
+        from spdl.api import mdp as solve_mdp
+
+        return solve_mdp(*args, **kwargs)
 
 
 import spdl.mdp as mdp  # noqa: E402  (light: its names load on first use)

@@ -7,7 +7,9 @@ and ``solve(model, options) -> Schedule``); one object may be both (``cpsat``).
 ``check_output``). The registry is explicit and ordered: the built-in backends
 are registered below, in the order ``available()`` and ``methods()`` list them;
 options are converted from ``KEY=VALUE`` strings once, by :func:`parse_options`,
-for every backend. Third-party packages add backends through the entry-point
+for every backend. A built-in backend is registered *lazily*, as ``"module:attr"``
+with what it is (target, method); its module is imported on first lookup, so this
+package imports none of its backends and no backend's import can come back here. Third-party packages add backends through the entry-point
 group ``spdl.backends``, e.g. in their ``pyproject.toml``::
 
     [project.entry-points."spdl.backends"]
@@ -23,6 +25,7 @@ built-in targets.
 from __future__ import annotations
 
 from collections.abc import Callable
+import importlib
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any
@@ -49,8 +52,8 @@ from spdl.backends.base import parse_options as _parse_options
 from spdl.diagnostics import Diagnostic
 
 # --------------------------------------------------------------------- registry
-_registry: dict[str, Backend] = {}
-_methods: dict[str, Method] = {}
+_registry: dict[str, Backend | _Lazy] = {}
+_methods: dict[str, Method | _Lazy] = {}
 _plugins_loaded = False
 _load_errors: list[LoadError] = []
 
@@ -65,6 +68,45 @@ class LoadError:
 
     def __str__(self) -> str:
         return f"cannot load backend plugin `{self.entry_point}` ({self.value}): {self.reason}"
+
+
+@dataclass(frozen=True)
+class _Lazy:
+    """A backend named by ``"module:attr"`` (an object, or a class instantiated without arguments)."""
+
+    name: str
+    where: str
+
+    def load(self) -> Backend:
+        module, _, attr = self.where.partition(":")
+        backend = _check(_instantiate(getattr(importlib.import_module(module), attr)))
+        if backend.name != self.name:
+            raise TypeError(f"{self.where} is the backend `{backend.name}`, registered as `{self.name}`")
+        return backend
+
+
+def register_lazy(name: str, where: str, *, target: bool, method: bool = False) -> None:
+    """Register the backend ``where`` (``"module:attr"``) under ``name``, importing nothing until it is looked up:
+    as a compile target, a solve method or both."""
+    if (target and name in _registry) or (method and name in _methods):
+        raise ValueError(f"a backend named `{name}` is already registered")
+    entry = _Lazy(name, where)
+    if target:
+        _registry[name] = entry
+    if method:
+        _methods[name] = entry
+
+
+def _resolve(table: dict[str, Any], name: str) -> Any:
+    """The backend registered as ``name`` in ``table``, imported now if it was registered lazily (in both tables)."""
+    entry = table[name]
+    if isinstance(entry, _Lazy):
+        backend = entry.load()
+        for other in (_registry, _methods):
+            if other.get(name) == entry:
+                other[name] = backend
+        return backend
+    return entry
 
 
 def _is_target(backend: object) -> bool:
@@ -94,6 +136,7 @@ def _taken(backend: object) -> bool:
     name = backend.name  # type: ignore[attr-defined]
     return ((_is_target(backend) and name in _registry and _registry[name] is not backend)
             or (_is_method(backend) and name in _methods and _methods[name] is not backend))
+
 
 
 def _add(backend: object) -> None:
@@ -164,18 +207,16 @@ def available() -> list[str]:
 
 def backends() -> list[Backend]:
     load_plugins()
-    return list(_registry.values())
+    return [_resolve(_registry, name) for name in list(_registry)]
 
 
 def get(name: str) -> Backend:
     """The compile target called ``name``; :class:`UnknownBackendError` says what is available instead."""
-    if name in _registry:
-        return _registry[name]
-    load_plugins()
-    try:
-        return _registry[name]
-    except KeyError:
-        raise UnknownBackendError(name, list(_registry)) from None
+    if name not in _registry:
+        load_plugins()
+    if name not in _registry:
+        raise UnknownBackendError(name, list(_registry))
+    return _resolve(_registry, name)  # type: ignore[no-any-return]
 
 
 def methods() -> list[str]:
@@ -186,17 +227,16 @@ def methods() -> list[str]:
 
 def solve_methods() -> list[Method]:
     load_plugins()
-    return list(_methods.values())
+    return [_resolve(_methods, name) for name in list(_methods)]
 
 
 def get_method(name: str) -> Method:
     """The solve method called ``name``; :class:`UnknownBackendError` lists the methods there are."""
     if name not in _methods:
         load_plugins()
-    try:
-        return _methods[name]
-    except KeyError:
-        raise UnknownBackendError(name, list(_methods), kind="method") from None
+    if name not in _methods:
+        raise UnknownBackendError(name, list(_methods), kind="method")
+    return _resolve(_methods, name)  # type: ignore[no-any-return]
 
 
 def method_description(method: object) -> str:
@@ -265,23 +305,14 @@ class DispatchMethod:
         return f"<spdl solve method {self.name!r}>"
 
 
-# built-in backends, in the order they are listed
-from spdl.backends.cpsat_target import CpsatBackend  # noqa: E402
-from spdl.backends.json_target import JsonBackend  # noqa: E402
-
-register(JsonBackend())
-register(CpsatBackend())
-register(DispatchMethod("greedy", "a dispatcher (the paper's greedy): the first ready job in model order, on the fastest capable robots"))
+# built-in backends, in the order they are listed; each module is imported when its backend is looked up
+register_lazy("json", "spdl.backends.json_target:JsonBackend", target=True)
+register_lazy("cpsat", "spdl.backends.cpsat_target:CpsatBackend", target=True, method=True)
+register(DispatchMethod("greedy", "a dispatcher (the paper's greedy): the fastest possible assignment now, with no thought for later jobs"))
 register(DispatchMethod("ect", "a dispatcher: the ready job, plan and robots that complete earliest, travel and waiting included"))
 register(DispatchMethod("random", "a dispatcher: a random ready job, plan and robots (seeded by --seed)"))
-
-from spdl.backends.gym_target import GymBackend  # noqa: E402  (Gymnasium is imported on compile)
-
-register(GymBackend())
-
-from spdl.backends.mdp_target import MdpBackend  # noqa: E402  (scipy is imported on compile)
-
-register(MdpBackend())
+register_lazy("gym", "spdl.backends.gym_target:GymBackend", target=True)
+register_lazy("mdp", "spdl.backends.mdp_target:MdpBackend", target=True)
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -310,6 +341,7 @@ __all__ = [
     "options_of",
     "parse_options",
     "register",
+    "register_lazy",
     "solve_methods",
     "solve_options",
     "unregister",

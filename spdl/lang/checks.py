@@ -1,4 +1,4 @@
-"""Semantic checks on the IR: the precedence graph, continuity, staffing.
+"""Semantic checks on the IR: the precedence graph, continuity, staffing, deadlines no schedule can meet.
 
 These run on any :class:`~spdl.ir.Model`, also one built in Python; positions
 come from the model's source map when it was loaded from text.
@@ -6,11 +6,14 @@ come from the model's source map when it was loaded from text.
 
 from __future__ import annotations
 
+import contextlib
+
 import networkx as nx
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, Severity
 from spdl.lang.limits import tick_range_problems
+from spdl.semantics.timing import Timing
 from spdl.structure import _matching_size, eligible_robots, plan_staffable, precedence_graph
 
 
@@ -34,6 +37,8 @@ class Checker:
         self._staffing()
         self._continuity()
         self._affix_order()
+        if not any(d.severity == Severity.ERROR for d in self.out):
+            self._deadlines()
         return self.out
 
     def _cycles(self) -> None:
@@ -149,6 +154,97 @@ class Checker:
                                    self.span("job", job.name), Severity.WARNING,
                                    help=f"add `precedence {mover} -> {job.name};`")
                     )
+
+    def _deadlines(self) -> None:
+        """W008: a deadline the cheap bound of :func:`earliest_finishes` already puts out of reach (only models
+        with deadlines pay for it: one pass over the jobs and the precedence arcs)."""
+        if not any(j.deadline is not None for j in self.m.jobs):
+            return
+        timing = Timing(self.m)
+        bounds = earliest_finishes(self.m, timing)
+        unit, tick = self.m.units.time, timing.tick
+        for job in self.m.jobs:
+            if job.deadline is None or job.name not in bounds:
+                continue
+            ticks, chain = bounds[job.name]
+            deadline = timing.latest(job.deadline)
+            if ticks <= deadline:
+                continue
+            self.out.append(Diagnostic(
+                "W008", f"job `{job.name}` cannot meet its deadline: it cannot end before {ticks * tick:g} {unit}, "
+                f"the deadline is {job.deadline:g} {unit}",
+                self.span("job", job.name, "deadline") or self.span("job", job.name), Severity.WARNING,
+                notes=[bound_note(chain, timing)],
+                help=f"move the deadline to {ticks * tick:g} {unit} or later, or shorten what comes before it "
+                     f"(an earlier release, faster robots, fewer predecessors)"))
+
+
+def bound_note(chain: list[str], timing: Timing) -> str:
+    """What :func:`earliest_finishes` counted, for a diagnostic's note."""
+    path = " -> ".join(f"`{n}`" for n in chain)
+    rounded = f", rounded to ticks of {timing.tick:g} {timing.model.units.time}" if timing.rounding > 1e-9 else ""
+    what = f"the precedence chain {path}" if len(chain) > 1 else path
+    return (f"the bound: {what} from its release, each job by its fastest robots (their travel from where they "
+            f"start included), mean durations as `spdl solve` plans with{rounded}, no robot shared")
+
+
+def earliest_finishes(model: ir.Model, timing: Timing | None = None) -> dict[str, tuple[int, list[str]]]:
+    """A lower bound on the tick each pending job can end at, with the chain of jobs that gives it:
+    ``{job: (ticks, [first, ..., job])}``; empty when precedence has a cycle.
+
+    Over the precedence DAG a job starts no earlier than its release and its predecessors' bounds; each of
+    its operations (in its best plan) ends no earlier than its fastest eligible, available robot could end
+    it, counting that robot's free time and its travel from where it starts. Travel is counted only where
+    it is a valid bound (no reach, no distance overrides: then the metric's triangle inequality holds and
+    travel rounded up per leg is at least the direct leg rounded up). Robots are never shared, so the bound
+    is never above the true earliest end (tests/lang/test_deadline_bound.py checks it against CP-SAT on random models)."""
+    timing = timing or Timing(model)
+    graph = precedence_graph(model)
+    if not nx.is_directed_acyclic_graph(graph):
+        return {}
+    done = set(model.state.jobs_done)
+    jobs = {j.name: j for j in model.jobs if j.name not in done}
+    states = model.state.robots
+    robots = [r for r in model.robots if states.get(r.name, ir.RobotState()).available]
+    starts = {}
+    for r in robots:
+        state = states.get(r.name, ir.RobotState())
+        starts[r.name] = (timing.earliest(state.busy_until), state.location or r.location)
+    by_name = {r.name: r for r in robots}
+    exact_travel = not model.distances
+    cache: dict = {}
+    out: dict[str, tuple[int, list[str]]] = {}
+    for name in nx.topological_sort(graph):
+        job = jobs.get(name)
+        if job is None:
+            continue
+        base, via = timing.earliest(job.release or 0.0), None
+        for pred in graph.predecessors(name):
+            if pred in out and out[pred][0] > base:
+                base, via = out[pred][0], pred
+        best: int | None = None
+        for plan in job.plans:
+            if not plan_staffable(model, job, plan, cache, robots=robots):
+                continue
+            end = base
+            for op in plan.operations:
+                earliest = None
+                for robot in eligible_robots(model, job, op, robots):
+                    free, where = starts[robot]
+                    arrive = free
+                    if exact_travel and by_name[robot].reach == 0:
+                        with contextlib.suppress(ValueError):  # speed 0: it cannot come; no travel stays a bound
+                            arrive += timing.travel(robot, where, job.start)
+                    t = max(base, arrive) + timing.op_duration(job, robot, op.operation)
+                    earliest = t if earliest is None else min(earliest, t)
+                if earliest is not None:
+                    end = max(end, earliest)
+            best = end if best is None else min(best, end)
+        if best is None:
+            continue  # no plan can be staffed: E405 says so
+        chain = (out[via][1] if via is not None else []) + [name]
+        out[name] = (best, chain)
+    return out
 
 
 def check_model(model: ir.Model) -> list[Diagnostic]:
