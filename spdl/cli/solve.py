@@ -217,7 +217,7 @@ def _print_schedule(args, model, schedule) -> None:
     if schedule.lower_bound is not None:
         facts.append(("lower bound", num(schedule.lower_bound)))
     if schedule.gap is not None:
-        facts.append(("gap", f"{schedule.gap * 100:.1f} %"))
+        facts.append(("gap", _gap_text(schedule, criteria[0], unit)))
     facts.append(("method", schedule.method or args.method))
     if schedule.duration != "mean":
         facts.append(("durations", f"{schedule.duration} of each distribution"))
@@ -226,11 +226,49 @@ def _print_schedule(args, model, schedule) -> None:
     if schedule.solve_seconds is not None:
         best = f", best found after {schedule.best_seconds:.2f} s" if schedule.best_seconds is not None else ""
         compiled = f" (compiling {schedule.compile_seconds:.2f} s)" if schedule.compile_seconds is not None else ""
-        facts.append(("solve time", f"{schedule.solve_seconds:.2f} s{compiled}{best}"))
+        stalled = _stalled(schedule)
+        still = f" (none better in the last {stalled:.1f} s)" if stalled is not None else ""
+        facts.append(("solve time", f"{schedule.solve_seconds:.2f} s{compiled}{best}{still}"))
+        hint = _gap_hint(schedule, stalled)
+        if hint:
+            facts.append(("hint", hint))
     rounding = Timing(model, schedule.duration, schedule.tick).rounding
     if rounding > 1e-9:
         facts.append(("note", rounding_text(rounding, schedule.tick, unit)))
     print_table(args, None, ("", ""), facts, header=False)
+
+
+#: a gap from this share up is explained in the text output, not only given
+EXPLAIN_GAP = 0.05
+
+
+def _gap_text(schedule, criterion: str, unit: str) -> str:
+    """The gap, and for a large one what it measures: the distance to a proven bound, which can be far
+    from the best schedule (the truss: 4170 s after 10 minutes against a bound of 2640 s)."""
+    gap = f"{schedule.gap * 100:.1f} %"
+    if schedule.gap < EXPLAIN_GAP or schedule.lower_bound is None:
+        return gap
+    bound = f"{num(schedule.lower_bound)} {unit}" if criterion in ("makespan", "travel") else num(schedule.lower_bound)
+    return (f"{gap}: measured against CP-SAT's lower bound ({bound}), a proof that no schedule does better, "
+            f"not an estimate of the best; where robots travel it is often far below the best schedule")
+
+
+def _stalled(schedule) -> float | None:
+    """Seconds at the end of the solve in which no better schedule was found, when that is most of it."""
+    if schedule.best_seconds is None or schedule.solve_seconds is None or not schedule.gap:
+        return None
+    quiet = schedule.solve_seconds - schedule.best_seconds
+    return quiet if quiet >= 1.0 and quiet >= 0.3 * schedule.solve_seconds else None
+
+
+def _gap_hint(schedule, stalled: float | None) -> str | None:
+    """What to try about a large gap, from when the schedule last improved (``best_seconds``)."""
+    if schedule.gap is None or schedule.gap < EXPLAIN_GAP:
+        return None
+    if stalled is not None:
+        return ("the schedule stopped improving early, so a longer --time-limit rarely helps much; try other "
+                "--seed values, or more --workers on a machine with the cores")
+    return "the schedule was still improving when time ran out: a longer --time-limit may help"
 
 
 def _check_gantt(path: str, option: str = "--gantt") -> None:
