@@ -255,3 +255,19 @@ def test_a_closed_pipe_stays_quiet():
     reader.stdout.close()
     err = reader.stderr.read()
     assert reader.wait(timeout=60) in (0, 1) and err == b""
+
+
+def test_a_log_that_fails_during_the_solve_leaves_the_old_log(tmp_path):
+    """A write that fails inside the solver's callback is reported when the solve ends, not lost."""
+    log = tmp_path / "solve.jsonl"
+    log.write_text(OLD, encoding="utf-8")
+
+    def limit() -> None:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (100, 100))
+
+    done = subprocess.run([*SPDL, "solve", str(EXAMPLE), "--time-limit", "1", "--log", str(log)], capture_output=True,
+                          text=True, timeout=60, preexec_fn=limit, cwd=tmp_path)
+    assert done.returncode == 1, done.stderr
+    assert f"error: cannot write {log}: File too large" in done.stderr.splitlines()
+    assert "Traceback" not in done.stderr
+    assert log.read_text(encoding="utf-8") == OLD and leftovers(tmp_path) == []
