@@ -139,24 +139,15 @@ def _as_model(model: ir.Model | str | os.PathLike[str]) -> ir.Model:
 
 def parse_json(text: str, name: str, cls, code: str, what: str):
     """``text`` (JSON) as the pydantic model ``cls``; :class:`SpdlError` with one ``code``
-    diagnostic saying what is wrong (the span for bad JSON, a note per wrong field)."""
-    import json
+    diagnostic saying what is wrong (the span for bad JSON, a note per wrong field). The one strict
+    reader (:func:`spdl.semantics.documents.parse_document`): duplicate keys, huge numbers and deep
+    nesting are refused there, never raised."""
+    from spdl.semantics.documents import parse_document
 
-    from pydantic import ValidationError
-
-    from spdl.diagnostics import Span
-
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        span = Span(name, error.lineno, error.colno, error.lineno, error.colno + 1)
-        raise SpdlError([Diagnostic(code, f"{what} {name} is not valid JSON: {error.msg}", span)]) from None
-    except RecursionError:
-        raise SpdlError([Diagnostic(code, f"{what} {name} is nested too deeply")]) from None
-    try:
-        return cls.model_validate(data)
-    except ValidationError as error:
-        raise SpdlError([_validation_diagnostic(error, name, code, what)]) from None
+    value, diagnostics = parse_document(text, cls, code, what, name)
+    if value is None:
+        raise SpdlError(diagnostics)
+    return value
 
 
 def _validation_diagnostic(error, name: str, code: str, what: str) -> Diagnostic:

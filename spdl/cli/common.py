@@ -11,12 +11,13 @@ import shutil
 import stat
 import sys
 import tempfile
-from collections.abc import Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
 from spdl.diagnostics import Diagnostic, SpdlError
+from spdl.execution import MAX_EPISODES as _MAX_EPISODES
 from spdl.lang.sources import read_source_file, read_source_stream
 
 STDIN = "-"
@@ -553,23 +554,68 @@ def seconds_arg(text: str) -> float:
     return _positive(text, "the time limit is a number of seconds", "the time limit must be positive")
 
 
+def _shown(text: str, limit: int = 40) -> str:
+    """An argument as quoted in a message: at most ``limit`` characters (a 5,000-digit number is not echoed)."""
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _whole(text: str) -> int | None:
+    """``text`` as a whole number (``2_000_000`` and ``2,000,000`` are fine), ``None`` if it is not one;
+    more than 30 digits count as far out of any range (``int`` refuses 4,300 and is slow long before)."""
+    digits = text.strip().replace("_", "").replace(",", "")
+    body = digits.removeprefix("-").removeprefix("+")
+    if not body.isascii() or not body.isdigit():
+        return None
+    if len(body.lstrip("0")) > 30:
+        return -(10**31) if digits.startswith("-") else 10**31
+    return int(digits)
+
+
 def count_arg(text: str) -> int:
     """A whole number of at least 1 (``2_000_000`` and ``2,000,000`` are fine)."""
-    try:
-        value = int(text.replace("_", "").replace(",", ""))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not `{text}`") from None
+    value = _whole(text)
+    if value is None:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not `{_shown(text)}`")
     if value < 1:
-        raise argparse.ArgumentTypeError(f"expected at least 1, not `{text}`")
+        raise argparse.ArgumentTypeError(f"expected at least 1, not `{_shown(text)}`")
     return value
 
 
+def count_upto(maximum: int, what: str, advice: str) -> Callable[[str], int]:
+    """An argument type for a count of 1 to ``maximum`` ``what`` (``episodes``): a larger one is refused at
+    once, saying the limit and ``advice`` (what to do instead), before any memory is spent on it."""
+    def parse(text: str) -> int:
+        value = count_arg(text)
+        if value > maximum:
+            raise argparse.ArgumentTypeError(f"at most {maximum:,} {what}, not `{_shown(text)}`; {advice}")
+        return value
+
+    parse.__name__ = f"{what.replace(' ', '_')}_arg"  # argparse names the type in its messages
+    return parse
+
+
+#: episodes one run may ask for (spdl.execution.MAX_EPISODES, episodes x policies; see there why)
+MAX_EPISODES = _MAX_EPISODES
+EPISODES_ADVICE = ("the mean's 95 % interval at 100,000 episodes is already ±0.6 % of the standard deviation; "
+                   "for more, run again with another --seed")
+episodes_arg = count_upto(MAX_EPISODES, "episodes", EPISODES_ADVICE)
+#: local worker processes: each is a Python with the model (about 70 MB); more than the machine has CPUs
+#: only adds memory, so the limit is generous and fixed (a cluster is `--ray`'s)
+MAX_WORKERS = 256
+workers_arg = count_upto(MAX_WORKERS, "worker processes", "for more machines use --ray ADDRESS")
+
+#: the largest seed: CP-SAT's ``random_seed`` is a 32-bit signed integer, and numpy takes no negative seed
+MAX_SEED = 2**31 - 1
+
+
 def seed_arg(text: str) -> int:
-    """A random seed: any whole number."""
-    try:
-        return int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"the seed is a whole number, not `{text}`") from None
+    """A random seed for every command that takes one: a whole number 0..2^31-1 (what CP-SAT and numpy both take)."""
+    value = _whole(text)
+    if value is None:
+        raise argparse.ArgumentTypeError(f"the seed is a whole number from 0 to {MAX_SEED:,}, not `{_shown(text)}`")
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"the seed must be from 0 to {MAX_SEED:,} (2^31-1), not `{_shown(text)}`")
+    return value
 
 
 def small_probability_arg(text: str) -> float:

@@ -9,11 +9,13 @@ import sys
 from spdl.cli.common import (
     EXIT_ERRORS,
     EXIT_OK,
+    MAX_EPISODES,
     CommandFailed,
     UsageError,
     check_output_path,
     count_arg,
     duration_arg,
+    episodes_arg,
     load_model,
     message,
     num,
@@ -24,6 +26,7 @@ from spdl.cli.common import (
     report,
     save_figure,
     seed_arg,
+    workers_arg,
 )
 from spdl.diagnostics import SpdlError
 
@@ -52,6 +55,13 @@ def threshold_arg(text: str) -> str:
     return text
 
 
+def too_many(episodes: int, policies: int) -> None:
+    """Refuse at once a run of more than :data:`MAX_EPISODES` episodes in all (each policy runs them all)."""
+    if episodes * policies > MAX_EPISODES:
+        raise UsageError(f"{episodes:,} episodes under {policies} policies are {episodes * policies:,} episodes, "
+                         f"more than the {MAX_EPISODES:,} one run may have; give fewer episodes (-n) or policies (-p)")
+
+
 def ray_arg(text: str) -> str:
     return text.strip() or "local"
 
@@ -61,6 +71,7 @@ def cmd_execute(args) -> int:
     from spdl.execution.executor import PoolStartError
 
     names = policies_arg(args.policy)
+    too_many(args.episodes, len(names))
     if args.plot:
         refuse_replacing_inputs({"--plot": args.plot}, {"FILE": args.file})
         check_output_path(args.plot, (".png", ".svg", ".pdf"), option="--plot", what="a")
@@ -174,10 +185,6 @@ def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str)
         plt.close(fig)
 
 
-def workers_arg(text: str) -> int:
-    return count_arg(text)
-
-
 def add_commands(command) -> None:
     p = command("execute", cmd_execute, "run a model's stochastic execution under policies (replay, replan, ...)",
                 "Execute a model under uncertainty (sampled durations, minor delays, major failures) with each policy "
@@ -186,7 +193,7 @@ def add_commands(command) -> None:
     p.add_argument("file", metavar="FILE", help="a .spd file, or - for standard input")
     p.add_argument("-p", "--policy", action="append", metavar="NAME",
                    help="replay, replan, ect, greedy, random or mdp; repeat or comma-separate (default: replay,replan,ect)")
-    p.add_argument("-n", "--episodes", type=count_arg, default=100, metavar="N", help="episodes per policy (default 100)")
+    p.add_argument("-n", "--episodes", type=episodes_arg, default=100, metavar="N", help="episodes per policy (default 100)")
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S",
                    help="the run's seed; episode i draws from a seed derived from S and i (default 0)")
     p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT",

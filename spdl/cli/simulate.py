@@ -10,7 +10,7 @@ from spdl.cli.common import (
     EXIT_OK,
     CommandFailed,
     UsageError,
-    count_arg,
+    episodes_arg,
     load_model,
     num,
     print_json,
@@ -18,8 +18,9 @@ from spdl.cli.common import (
     report,
     seconds_arg,
     seed_arg,
+    workers_arg,
 )
-from spdl.cli.execute import ray_arg, workers_arg
+from spdl.cli.execute import ray_arg, too_many
 from spdl.diagnostics import SpdlError
 
 #: the policies ``--policy`` takes (spdl.gym.simulate.POLICIES, repeated to keep --help light)
@@ -29,6 +30,7 @@ POLICIES = ("random", "greedy", "ect", "cpsat", "mdp")
 def cmd_simulate(args) -> int:
     from spdl import api
 
+    too_many(args.episodes, len({n.strip() for p in args.policy or ["random,greedy,ect"] for n in p.split(",")}))
     loaded = load_model(args, args.file)
     if loaded is None:
         return EXIT_ERRORS
@@ -96,7 +98,7 @@ def add_commands(command) -> None:
     p.add_argument("-p", "--policy", action="append", metavar="NAME",
                    help="random, greedy, ect, cpsat or mdp (the exact MDP's optimal policy); "
                         "repeat or comma-separate (default: random,greedy,ect)")
-    p.add_argument("-n", "--episodes", type=count_arg, default=100, metavar="N", help="episodes per policy (default 100)")
+    p.add_argument("-n", "--episodes", type=episodes_arg, default=100, metavar="N", help="episodes per policy (default 100)")
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S", help="episode e is reset with seed S + e (default 0)")
     p.add_argument("--query", choices=("step", "event"), default="event",
                    help="ask the policy every tick (step) or only when a decision exists (event, default)")

@@ -12,8 +12,8 @@ from spdl.cli.common import (
     EXIT_OK,
     UsageError,
     check_output_path,
-    count_arg,
     duration_arg,
+    episodes_arg,
     message,
     num,
     print_json,
@@ -24,6 +24,7 @@ from spdl.cli.common import (
     save_figure,
     seconds_arg,
     seed_arg,
+    workers_arg,
 )
 
 
@@ -123,13 +124,13 @@ def add_commands(command) -> None:
                    help="a parameter and its values (repeatable; also given as -D)")
     p.add_argument("--method", default="cpsat", metavar="NAME", help="solve method per point (default cpsat)")
     p.add_argument("--execute", metavar="POLICY", help="execute each point under this policy instead of solving")
-    p.add_argument("-n", "--episodes", type=count_arg, default=20, metavar="N", help="episodes per point with --execute")
+    p.add_argument("-n", "--episodes", type=episodes_arg, default=20, metavar="N", help="episodes per point with --execute")
     p.add_argument("--time-limit", type=seconds_arg, default=5.0, metavar="S", help="seconds per solve (default 5)")
     p.add_argument("--replan-time", type=seconds_arg, default=0.5, metavar="S", help="with --execute replan")
     p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT", help="mean (default) or pNN")
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S",
                    help="the seed of each point's solve, and of its episodes with --execute (default 0)")
-    p.add_argument("-j", "--workers", type=count_arg, default=1, metavar="K", help="local worker processes")
+    p.add_argument("-j", "--workers", type=workers_arg, default=1, metavar="K", help="local worker processes")
     p.add_argument("--ray", default=None, metavar="ADDRESS", help="run the points on Ray: local, auto or an address")
     p.add_argument("--plot", metavar="FILE", help="a Pareto plot (makespan against energy) to .png, .svg or .pdf")
     p.add_argument("--format", choices=("text", "csv", "json"), default="text",

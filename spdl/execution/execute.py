@@ -36,7 +36,7 @@ import numpy as np
 
 from spdl import ir
 from spdl.diagnostics import SpdlError
-from spdl.execution import executor
+from spdl.execution import MAX_EPISODES, executor
 from spdl.execution.plan import Justified, PlanBroken, PlanFollower, left_justify, plan, restrict
 from spdl.execution.stats import summarize
 from spdl.scheduling.rules import ECTRule, make_rule, play
@@ -97,7 +97,7 @@ class Replan:
     schedule: Schedule | None = None
 
 
-@dataclass
+@dataclass(slots=True)  # a run may keep a million of them
 class Episode:
     index: int
     seed: int
@@ -392,6 +392,9 @@ def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, 
         if name not in POLICIES:
             raise ValueError(f"unknown policy `{name}`; use {', '.join(POLICIES)}")
     parse_threshold(options.threshold)
+    if not 0 <= episodes * len(policies) <= MAX_EPISODES:
+        raise ValueError(f"{episodes:,} episodes under {len(policies)} policies: a run has 0 to {MAX_EPISODES:,} "
+                         "episodes in all")
     items = [(i, executor.item_seed(seed, i)) for i in range(episodes)]
     cache = dict(plans or {})
     statuses: dict[str, tuple[str, float]] = {}

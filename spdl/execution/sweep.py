@@ -15,6 +15,7 @@ to ``b`` inclusive by ``step``).
 from __future__ import annotations
 
 import itertools
+import math
 import re
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,11 +43,15 @@ def values_of(text: str) -> list[str]:
         low, high, step = float(found.group(1)), float(found.group(2)), found.group(3)
         whole = step is None and low.is_integer() and high.is_integer()
         delta = float(step) if step is not None else 1.0
+        shown = text if len(text) <= 60 else text[:57] + "..."
         if delta <= 0 or high < low:
-            raise ValueError(f"the range `{text}` is empty (a..b needs a <= b and a positive step)")
-        count = int((high - low) / delta + 1e-9) + 1
-        if count > MAX_POINTS:
-            raise ValueError(f"the range `{text}` has {count} values, more than {MAX_POINTS}")
+            raise ValueError(f"the range `{shown}` is empty (a..b needs a <= b and a positive step)")
+        span = (high - low) / delta if math.isfinite(high - low) else math.inf
+        if not span < MAX_POINTS:  # also a bound with hundreds of digits (an infinite float)
+            many = f"{int(span) + 1:,}" if math.isfinite(span) else "too many"
+            raise ValueError(f"the range `{shown}` has {many} values, more than the {MAX_POINTS:,} design points a "
+                             "sweep may have; use a larger step (a..b:step) or a narrower range")
+        count = int(span + 1e-9) + 1
         out = [low + i * delta for i in range(count)]
         return [str(int(v)) if whole or float(v).is_integer() else repr(round(v, 12)) for v in out]
     parts = _split(text)
@@ -82,7 +87,8 @@ def design_points(defines: list[str]) -> list[dict[str, str]]:
     for values in axes.values():
         total *= len(values)
     if total > MAX_POINTS:
-        raise ValueError(f"{total} design points, more than {MAX_POINTS}")
+        raise ValueError(f"{total:,} design points, more than the {MAX_POINTS:,} a sweep may have; "
+                         "sweep fewer values (or split the sweep)")
     names = list(axes)
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 

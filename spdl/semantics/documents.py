@@ -46,6 +46,10 @@ def nesting_depth(text: str) -> int:
     return int(np.cumsum(steps).max(initial=0))
 #: integer literals longer than this are read as floats (Python refuses to parse huge ints)
 _MAX_INT_DIGITS = 300
+#: the largest magnitude of any number in a document: 2^53, where floats stop counting whole numbers
+#: exactly (a time of 1e16, a coordinate of 1e20 or an `until` of 1e300 would overflow every backend's
+#: integer ticks); the model-dependent limits (times in ticks) are checked where the model is known
+MAX_NUMBER = 2**53
 #: the JSON Schema dialect the documents' ``model_json_schema()`` produce
 JSON_SCHEMA = "https://json-schema.org/draft/2020-12/schema"
 HELP = "the format is documented in docs/backends/cpsat.md"
@@ -87,18 +91,28 @@ def parse_document(text: str, cls: type[T], code: str, what: str, name: str = "<
                    ) -> tuple[T | None, list[Diagnostic]]:
     """Validate JSON ``text`` as ``cls``: the parsing and validation half of :func:`read_document`."""
     literals: dict[int, str] = {}
-    keep: list[float] = []  # keeps the floats alive so their ids stay theirs
+    keep: list[float | int] = []  # keeps the numbers alive so their ids stay theirs
     duplicates: list[tuple[dict[str, Any], str]] = []
+    huge: set[int] = set()  # ids of finite numbers beyond MAX_NUMBER
 
     def number(literal: str) -> float:
         value = float(literal)
-        if not math.isfinite(value):
+        if not math.isfinite(value) or abs(value) > MAX_NUMBER:
             literals[id(value)] = literal
             keep.append(value)
+            if literal not in ("NaN", "Infinity", "-Infinity"):  # 1e400, 5,000 digits: a number, too large
+                huge.add(id(value))
         return value
 
     def integer(literal: str) -> int | float:
-        return number(literal) if len(literal) > _MAX_INT_DIGITS else int(literal)
+        if len(literal) > _MAX_INT_DIGITS:
+            return number(literal)
+        value = int(literal)
+        if abs(value) > MAX_NUMBER:  # never a small int, so its id is its own
+            literals[id(value)] = literal
+            keep.append(value)
+            huge.add(id(value))
+        return value
 
     def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
         result: dict[str, Any] = {}
@@ -126,6 +140,9 @@ def parse_document(text: str, cls: type[T], code: str, what: str, name: str = "<
     if duplicates:
         paths = _paths_of({id(d) for d, _ in duplicates}, data)
         problems += [(_join(paths.get(id(d), ()), key), "duplicate key") for d, key in duplicates]
+    too_large = {json_path(loc): loc for loc in _paths_of(huge, data).values()} if huge else {}
+    problems += [(path, f"{_preview(_at(data, loc), literals)} is too large: a number in a {what} is from -2^53 "
+                        f"to 2^53 (±{MAX_NUMBER:.4g})") for path, loc in too_large.items()]
     value: T | None = None
     try:
         try:
@@ -137,13 +154,20 @@ def parse_document(text: str, cls: type[T], code: str, what: str, name: str = "<
                 loc = tuple(p.get("loc", ()))
                 if p.get("type") == "inconsistent":
                     problems += [(json_path(loc + tuple(sub)), message) for sub, message in p["ctx"]["problems"]]
-                else:
+                elif json_path(loc) not in too_large:  # said already, better
                     problems.append((json_path(loc), _message(p, literals)))
     except RecursionError:
         return None, [Diagnostic(code, f"{what} {name} is nested too deeply")]
     if problems:
         return None, [problems_diagnostic(problems, name, code, what, unshown)]
     return value, []
+
+
+def _at(data: object, loc: Loc) -> object:
+    """The value at ``loc`` in parsed JSON ``data``."""
+    for part in loc:
+        data = data[part]  # type: ignore[index]
+    return data
 
 
 Loc = tuple[int | str, ...]

@@ -27,6 +27,7 @@ from pydantic_core import PydanticCustomError
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
+from spdl.lang.limits import MAX_TICKS, tick_range_problems
 from spdl.semantics.documents import JSON_SCHEMA, Loc, inconsistent, json_path, read_document
 from spdl.structure import precedence_graph
 
@@ -200,6 +201,7 @@ def check_snapshot(model: ir.Model, snapshot: Snapshot) -> list[Diagnostic]:
         for k, name in enumerate(progress.robots):
             if name not in robots:
                 out.append(_problem(f"in_progress[{i}].robots[{k}]", f"snapshot names unknown robot `{name}`"))
+    out += _time_problems(model, snapshot)
     dims = _dimensions(model)
     for name, rs in snapshot.robots.items():
         if name not in robots:
@@ -217,6 +219,39 @@ def check_snapshot(model: ir.Model, snapshot: Snapshot) -> list[Diagnostic]:
             out.append(_problem(json_path(("robots", name, "energy")), f"robot `{name}` is given {rs.energy:g} "
                                 f"energy, more than its capacity {capacity:g}"))
     return out
+
+
+def _time_problems(model: ir.Model, snapshot: Snapshot) -> list[Diagnostic]:
+    """The snapshot's times beyond what integer backends count (:data:`~spdl.lang.limits.MAX_TICKS` ticks of
+    the model's tick, as ``spdl check`` holds the model's own times to: E207)."""
+    unit, most = model.units.time, MAX_TICKS * model.tick
+    times = [("time", snapshot.time)] + [(f"in_progress[{i}].until", p.until) for i, p in enumerate(snapshot.in_progress)]
+    return [_problem(path, f"the snapshot's {path.rsplit('.', 1)[-1]} {value:g} {unit} is more than {MAX_TICKS:,} ticks "
+                           f"of {model.tick:g} {unit}, the most integer backends count: it must be from 0 to "
+                           f"{most:.6g} {unit}") for path, value in times if value > most]
+
+
+def _range_problems(model: ir.Model, new: ir.Model, snapshot: Snapshot) -> list[Diagnostic]:
+    """What the remaining problem ``new`` cannot be counted in ticks for (E207 of the front end, as E701 at the
+    snapshot's field to blame): robots moved far away, or a time so late that the remaining work overflows."""
+    placed = {name: rs.at for name, rs in snapshot.robots.items() if isinstance(rs.at, list)}
+    state = new.state.robots
+    robots = [r.model_copy(update={"location": state[r.name].location}) if r.name in placed else r for r in new.robots]
+    busy = max((rs.busy_until for rs in state.values()), default=0.0)
+    jobs = list(new.jobs)
+    if jobs and busy > jobs[0].release:  # the horizon estimate starts at the latest release: robots busy count too
+        jobs[0] = jobs[0].model_copy(update={"release": busy})
+    probe = new.model_copy(update={"robots": robots, "jobs": jobs})
+    probe._source_map = model.source_map
+    out: dict[str, Diagnostic] = {}  # one per field blamed: a far robot makes every robot's travel long
+    for d in tick_range_problems(probe, MAX_TICKS, warn_above=None):
+        travel = "travel" in d.message or "coordinates" in d.message
+        blamed = [name for name in placed if f"`{name}`" in d.message] or (list(placed) if travel else [])
+        where = json_path(("robots", blamed[0], "at")) if blamed else ("time" if snapshot.time >= busy else "in_progress")
+        out.setdefault(where, Diagnostic("E701", f"after the snapshot, {d.message}", notes=[f"at {where}", *d.notes],
+                                         help="times and coordinates in a snapshot are in the model's units; "
+                                              "check them (or use a larger tick in the model)"))
+    return list(out.values())
 
 
 def apply_snapshot(model: ir.Model, snapshot: Snapshot) -> ir.Model:
@@ -273,6 +308,9 @@ def apply_snapshot(model: ir.Model, snapshot: Snapshot) -> ir.Model:
         for pred in graph.predecessors(job.name):
             if pred in ends:
                 job.release = max(job.release, ends[pred])
+    problems = _range_problems(model, new, snapshot)
+    if problems:
+        raise SpdlError(problems)
     return new
 
 

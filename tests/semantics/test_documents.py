@@ -45,7 +45,13 @@ def refused(text: str) -> list[str]:
     ('{"time": NaN}', "time: Input should be a finite number (found NaN)"),
     ('{"time": Infinity}', "time: Input should be a finite number (found Infinity)"),
     ('{"time": -Infinity}', "time: Input should be a finite number (found -Infinity)"),
-    ('{"time": 1e309}', "time: Input should be a finite number (found 1e309)"),
+    ('{"time": 1e309}', "time: 1e309 is too large: a number in a snapshot is from -2^53 to 2^53 (±9.007e+15)"),
+    ('{"time": 1e16}', "time: 1e16 is too large: a number in a snapshot is from -2^53 to 2^53"),
+    ('{"time": 9007199254740993}', "time: 9007199254740993 is too large"),
+    ('{"in_progress": [{"job": "move_post", "robots": ["gripper"], "until": 1e300}]}',
+     "in_progress[0].until: 1e300 is too large"),
+    ('{"robots": {"gripper": {"at": [1e20, 0]}}}', "robots.gripper.at[0]: 1e20 is too large"),
+    ('{"robots": {"gripper": {"energy": -1e17}}}', "robots.gripper.energy: -1e17 is too large"),
     ('{"time": -1}', "time: Input should be greater than or equal to 0 (found -1)"),
     ('{"time": "0"}', 'time: Input should be a valid number (found "0")'),
     ('{"time": true}', "time: Input should be a valid number (found true)"),
@@ -53,10 +59,11 @@ def refused(text: str) -> list[str]:
      "in_progress[0].until: Input should be a finite number (found Infinity)"),
     ('{"robots": {"gripper": {"energy": NaN}}}', "robots.gripper.energy: Input should be a finite number (found NaN)"),
     ('{"robots": {"gripper": {"energy": -5}}}', "robots.gripper.energy: Input should be greater than or equal to 0"),
-    ('{"robots": {"gripper": {"at": [1e309, 0]}}}', "robots.gripper.at[0]: Input should be a finite number (found 1e309)"),
+    ('{"robots": {"gripper": {"at": [1e309, 0]}}}', "robots.gripper.at[0]: 1e309 is too large"),
     ('{"robots": {"gripper": {"at": ["1", 0]}}}', 'robots.gripper.at[0]: Input should be a valid number (found "1")'),
     ('{"robots": {"gripper": {"down": "true"}}}', 'robots.gripper.down: Input should be a valid boolean (found "true")'),
-    ('{"time": ' + "9" * 5000 + "}", "time: Input should be a finite number (found 9999"),
+    ('{"time": ' + "9" * 5000 + "}", "time: 9999999999999999999999999999999999999... is too large"),
+    ('{"time": -' + "9" * 5000 + "}", "time: -999999999999999999999999999999999999... is too large"),
 ])
 def test_numbers_are_finite_and_strict(text, note):
     (found,) = refused(text)
@@ -189,6 +196,45 @@ def test_3d_coordinates_in_a_3d_model():
     assert apply_snapshot(model, Snapshot(robots={"a": {"at": [0, 0, 2]}})).state.robots["a"].location.coords == (0, 0, 2)
     (d,) = fit(model, {"robots": {"a": {"at": [0, 0]}}})
     assert "the model's locations have 3" in d.message
+
+
+FINE_TICK = ROOT / "examples" / "block_and_post.spd"
+
+
+@pytest.fixture
+def fine():
+    """block_and_post counted in milliseconds: 2^40 ticks are 1.1e9 s, so times below 2^53 can overflow."""
+    text = FINE_TICK.read_text().replace("objective = makespan;", "objective = makespan;\n    tick = 0.001 s;")
+    return spdl.loads(text)
+
+
+@pytest.mark.parametrize("snapshot, path", [
+    ({"time": 1e13}, "time"),
+    ({"in_progress": [{"job": "move_block", "robots": ["gripper"], "until": 2e9}]}, "in_progress[0].until"),
+])
+def test_times_beyond_the_ticks_are_refused_with_the_range(fine, snapshot, path):
+    (d,) = fit(fine, snapshot)
+    assert d.notes == [f"at {path}"]
+    assert "more than 1,099,511,627,776 ticks of 0.001 s" in d.message and "from 0 to 1.09951e+09 s" in d.message
+
+
+@pytest.mark.parametrize("snapshot, path, words", [
+    ({"robots": {"gripper": {"at": [1e13, 0]}}}, "robots.gripper.at", "the travel of robot `gripper`"),
+    ({"time": 1099511600}, "time", "the horizon estimate"),  # fits alone; the 43 s of work after it do not
+])
+def test_what_the_snapshot_makes_too_large_is_refused_after_applying(fine, snapshot, path, words):
+    value, diagnostics = read(json.dumps(snapshot))
+    assert diagnostics == [] and check_snapshot(fine, value) == []
+    with pytest.raises(SpdlError) as info:
+        apply_snapshot(fine, value)
+    (d,) = info.value.diagnostics
+    assert d.code == "E701" and d.notes[0] == f"at {path}" and words in d.message
+    assert d.message.startswith("after the snapshot, ") and "integer backends hold at most 1,099,511,627,776" in d.message
+
+
+def test_large_but_countable_times_are_fine(fine):
+    snapshot = Snapshot(time=1e6, robots={"gripper": {"at": [1e5, 0]}})
+    assert apply_snapshot(fine, snapshot).jobs[0].release == 1e6
 
 
 def test_an_in_progress_job_after_one_in_progress_is_accepted(model):
