@@ -102,7 +102,8 @@ def _resolve(table: dict[str, Any], name: str) -> Any:
     entry = table[name]
     if isinstance(entry, _Lazy):
         backend = entry.load()
-        for other in (_registry, _methods):
+        tables: tuple[dict[str, Any], ...] = (_registry, _methods)
+        for other in tables:
             if other.get(name) == entry:
                 other[name] = backend
         return backend
