@@ -22,9 +22,8 @@ from spdl.cli.common import (
     refuse_replacing_siblings,
     small_probability_arg,
 )
+from spdl.mdp import MAX_STATES
 
-#: the default of --max-states (spdl.mdp.build.MAX_STATES, repeated to keep --help light)
-MAX_STATES = 2_000_000
 EXPORT_SUFFIXES = (".drn", ".tra", ".npz")
 
 DESCRIPTION = ("Build the exact Markov decision process of a model (discrete time in ticks; durations, minor and "
