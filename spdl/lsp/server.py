@@ -473,9 +473,10 @@ class SpdlLanguageServer(LanguageServer):
         assert isinstance(data, dict)
         msg_id = data["id"] if _valid_id(data["id"]) else None
         logger.warning("request %r refused: %s (%d)", msg_id, invalid.message, invalid.code)
-        error = types.ResponseError(code=invalid.code, message=invalid.message)
-        # pygls's own way to answer (there is no public one); JSON-RPC answers an unusable id with null
-        self.protocol._send_response(msg_id, error=error)  # type: ignore[arg-type]
+        # pygls's own writer (it has no public one for a response); a plain dict, so that an unusable
+        # id is sent as null, as JSON-RPC says (lsprotocol's types would leave it out)
+        error = {"code": invalid.code, "message": invalid.message}
+        self.protocol._send_data({"jsonrpc": "2.0", "id": msg_id, "error": error})
 
 
 server = SpdlLanguageServer()

@@ -35,11 +35,13 @@ def hover_request(id: int) -> dict:
 
 
 class RawServer:
-    def __init__(self) -> None:
+    def __init__(self, cwd: Path | None = None) -> None:
         env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
         self.process = subprocess.Popen([sys.executable, "-m", "spdl", "lsp"], stdin=subprocess.PIPE,
-                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT, env=env)
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=cwd or ROOT, env=env)
         self.messages: queue.Queue[dict] = queue.Queue()
+        #: every message :meth:`wait_for` has read, in order
+        self.seen: list[dict] = []
         self.stderr = b""
         threading.Thread(target=self._read_stdout, daemon=True).start()
         self._stderr = threading.Thread(target=self._read_stderr, daemon=True)
@@ -69,19 +71,36 @@ class RawServer:
         self.process.stdin.write(data)
         self.process.stdin.flush()
 
-    def response(self, id: int, timeout: float = TIMEOUT) -> dict:
-        """The response to request ``id`` (notifications and other responses are skipped)."""
+    def response(self, id: int | None, timeout: float = TIMEOUT) -> dict:
+        """The response to request ``id`` (notifications and other responses are skipped, and kept in :attr:`seen`)."""
+        return self.wait_for(lambda m: m.get("id", "absent") == id and "method" not in m, f"a response to request {id}", timeout)
+
+    def wait_for(self, wanted, what: str, timeout: float = TIMEOUT) -> dict:
+        """The first message for which ``wanted(message)`` holds; every message read is kept in :attr:`seen`."""
+        for message in self.seen:
+            if wanted(message):
+                return message
         deadline = time.monotonic() + timeout
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
-                raise AssertionError(f"no response to request {id} within {timeout} s")
+                raise AssertionError(f"no {what} within {timeout} s")
             try:
                 message = self.messages.get(timeout=left)
             except queue.Empty:
                 continue
-            if message.get("id") == id and "method" not in message:
+            self.seen.append(message)
+            if wanted(message):
                 return message
+
+    def diagnostics(self, uri: str, timeout: float = TIMEOUT) -> dict:
+        """The first ``publishDiagnostics`` for ``uri`` (its params)."""
+        return self.wait_for(lambda m: m.get("method") == "textDocument/publishDiagnostics" and m["params"]["uri"] == uri,
+                             f"diagnostics for {uri}", timeout)["params"]
+
+    def open(self, uri: str, text: str, version: int = 1) -> None:
+        doc = {"uri": uri, "languageId": "spd", "version": version, "text": text}
+        self.send(frame({"jsonrpc": "2.0", "method": "textDocument/didOpen", "params": {"textDocument": doc}}))
 
     def initialize(self) -> None:
         self.send(frame(request(0, "initialize", {"processId": None, "rootUri": None, "capabilities": {}})))

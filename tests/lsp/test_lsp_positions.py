@@ -86,3 +86,47 @@ def test_encoding_names():
     assert encoding_name("utf-32") == UTF32
     assert encoding_name(None) == UTF16
     assert encoding_name("latin-1") == UTF16
+
+
+@pytest.mark.parametrize("end", ["\n", "\r\n", "\r"])
+def test_every_line_end_the_lsp_names_ends_a_line(end):
+    """LSP: "\\n", "\\r\\n" and "\\r" all end a line; a column never counts the line end."""
+    text = end.join(["point a;", "// é😀", "job 😀 { }", "last"])
+    table = LineTable(text)
+    assert table.line_count == 4
+    assert [table.line(i) for i in range(4)] == ["point a;", "// é😀", "job 😀 { }", "last"]
+    offset = text.index("{")
+    assert table.line_col(offset) == (3, 7)
+    assert table.offset_position(offset) == types.Position(line=2, character=7)
+    assert table.position_offset(types.Position(line=2, character=7)) == offset
+    # past the end of a line: its end, before the line end (never between CR and LF)
+    assert table.position_offset(types.Position(line=0, character=99)) == len("point a;")
+    assert table.position(2, 6) == types.Position(line=1, character=6)  # the end of `// é😀`: the emoji is two units
+    assert table.to_spdl(types.Position(line=1, character=6)) == (2, 6)
+    assert table.end() == types.Position(line=3, character=4)
+
+
+def test_mixed_line_ends_and_blank_lines():
+    text = "a\r\n\r\rb\n\r\nc\r"
+    table = LineTable(text)
+    assert [table.line(i) for i in range(table.line_count)] == ["a", "", "", "b", "", "c", ""]
+    assert table.line_col(text.index("b")) == (4, 1) and table.line_col(text.index("c")) == (6, 1)
+
+
+@pytest.mark.parametrize("end", ["\n", "\r\n", "\r"])
+def test_diagnostics_land_on_the_line_the_editor_shows(end):
+    """The front end and the server count lines alike: an error on the fourth line is LSP line 3,
+    whatever ends the lines (a `// comment` ends at a bare CR too)."""
+    from spdl.lsp.features import diagnostic
+    from spdl.lsp.project import Project, path_to_uri
+
+    text = end.join(["// a robot below", "operation grasp;", "robot r { can grasp = 1 s; }", "job j { plan { grab } }", ""])
+    project = Project()
+    project.open(path_to_uri("/m.spd"), text)
+    analysis = project.analysis("/m.spd")
+    assert analysis is not None
+    (d,) = [d for d in analysis.compilation.diagnostics if d.is_error]
+    assert d.code == "E101"
+    lsp = diagnostic(d, analysis.lines("/m.spd"), project.uri, analysis)
+    assert lsp.range.start == types.Position(line=3, character=15)
+    assert analysis.lines("/m.spd").slice(d.span) == "grab"
