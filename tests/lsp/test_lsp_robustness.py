@@ -213,7 +213,7 @@ def test_a_big_document_under_the_cap_keeps_the_outline_bounded(server):
         return sum(1 + count(s.get("children") or []) for s in symbols)
 
     assert MAX_SYMBOLS <= count(symbols) <= MAX_SYMBOLS + 5
-    assert symbols[-1]["name"] != "j{}".format(MAX_SYMBOLS // 2 - 1)  # the end was cut
+    assert symbols[-1]["name"] != f"j{MAX_SYMBOLS // 2 - 1}"  # the end was cut
     assert server.shutdown() == 0
 
 
