@@ -68,7 +68,7 @@ def ray_arg(text: str) -> str:
 
 def cmd_execute(args) -> int:
     from spdl.execution.execute import ExecuteOptions, execute
-    from spdl.execution.executor import PoolStartError
+    from spdl.execution.executor import PoolStartError, RayUnavailable
 
     names = policies_arg(args.policy)
     too_many(args.episodes, len(names))
@@ -104,10 +104,8 @@ def cmd_execute(args) -> int:
     except SpdlError as failure:
         report(args, failure.diagnostics, sources)
         return EXIT_ERRORS
-    except RuntimeError as failure:
-        if "Ray" in str(failure) or isinstance(failure, PoolStartError):
-            raise CommandFailed(str(failure)) from None
-        raise
+    except (RayUnavailable, PoolStartError) as failure:  # say what to do, exit 1
+        raise CommandFailed(str(failure)) from None
     unit = model.units.time
     summaries = [r.summary(args.seed) for r in results]
     if args.plot:

@@ -61,9 +61,10 @@ def cmd_simulate(args) -> int:
         report(args, failure.diagnostics, sources)
         return EXIT_ERRORS
     except Exception as failure:  # the MDP cannot express this env (e.g. a small visible window): say what to change
+        from spdl.execution.executor import PoolStartError, RayUnavailable
         from spdl.mdp.build import MdpError
 
-        if isinstance(failure, MdpError):
+        if isinstance(failure, MdpError | RayUnavailable | PoolStartError):  # no cluster, no [ray] extra: what to do
             raise CommandFailed(str(failure)) from None
         raise
     unit = model.units.time

@@ -10,6 +10,7 @@ import sys
 from spdl.cli.common import (
     EXIT_ERRORS,
     EXIT_OK,
+    CommandFailed,
     UsageError,
     check_output_path,
     duration_arg,
@@ -52,7 +53,12 @@ def cmd_sweep(args) -> int:
                      execute=args.execute, episodes=args.episodes, seed=args.seed,
                      options=ExecuteOptions(duration=args.duration, plan_time=args.time_limit,
                                             replan_time=args.replan_time))
-    results = sweep(spec, points, workers=args.workers, ray=args.ray)
+    from spdl.execution.executor import PoolStartError, RayUnavailable
+
+    try:
+        results = sweep(spec, points, workers=args.workers, ray=args.ray)
+    except (RayUnavailable, PoolStartError) as failure:  # no cluster, no [ray] extra: say what to do, exit 1
+        raise CommandFailed(str(failure)) from None
     front = pareto(results)
     names = list(points[0]) if points else []
     # the first point with errors in the model: its diagnostics, located (in the file or in <-D NAME>)

@@ -160,17 +160,38 @@ def _run_pool(key, factory, context, indexed, workers: int, progress) -> list[Ou
     return out
 
 
+class RayUnavailable(RuntimeError):
+    """Ray cannot be used: not installed (the ``[ray]`` extra), or no cluster at the address; the message
+    says what to do (the command line prints it as an error, exit 1)."""
+
+
+NOT_INSTALLED = ("Ray is not installed: it comes with the optional extra [ray] (pip install 'spdl[ray]'); "
+                 "or run without --ray (-j/--workers K uses local processes)")
+
+
+def no_cluster(address: str, failure: BaseException) -> str:
+    """What to do when ``ray.init(address=...)`` finds no cluster."""
+    where = "on this machine or in RAY_ADDRESS" if address == "auto" else f"at {address}"
+    return (f"no running Ray cluster found {where} ({type(failure).__name__}: {str(failure).splitlines()[0][:200]}); "
+            "start one with `ray start --head` (then --ray auto), give its address (--ray HOST:6379 or "
+            "ray://HOST:10001), or use --ray local to start a Ray for this run only")
+
+
 def connect_ray(address: str, workers: int):
-    """Ray, initialised for ``address`` (``local``, ``auto`` or a cluster address) unless it already is."""
+    """Ray, initialised for ``address`` (``local``, ``auto`` or a cluster address) unless it already is;
+    :class:`RayUnavailable` when Ray is missing or finds no cluster."""
     try:
         import ray
     except ImportError:
-        raise RuntimeError("Ray is not installed: pip install 'spdl[ray]'") from None
+        raise RayUnavailable(NOT_INSTALLED) from None
     if not ray.is_initialized():
         if address == "local":
             ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
         else:
-            ray.init(address=address, log_to_driver=False)
+            try:
+                ray.init(address=address, log_to_driver=False)
+            except ConnectionError as failure:  # "Could not find any running Ray instance", a refused address
+                raise RayUnavailable(no_cluster(address, failure)) from None
     return ray
 
 
