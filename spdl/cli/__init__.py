@@ -23,13 +23,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import difflib
+import importlib
 import os
 import re
 import sys
 from collections.abc import Callable, Sequence
 
 from spdl import __version__
-from spdl.cli import check, compile, execute, lsp, mdp, simulate, solve, sweep
 from spdl.cli.common import (
     EXIT_ERRORS,
     EXIT_INTERNAL,
@@ -53,8 +53,9 @@ from spdl.cli.common import (
 )
 from spdl.diagnostics import SpdlError
 
-#: the command groups, in the order ``spdl --help`` lists their commands
-GROUPS = (check, compile, solve, simulate, execute, sweep, mdp, lsp)
+#: the command groups (modules of this package), in the order ``spdl --help`` lists their commands; imported when
+#: the parser is built, so ``spdl --version`` imports none of them
+GROUPS = ("check", "compile", "solve", "simulate", "execute", "sweep", "mdp", "lsp")
 
 _INVALID_CHOICE = re.compile(r"argument (?P<what>[^:]+): invalid choice: '(?P<given>[^']*)' \(choose from (?P<choices>.*)\)")
 
@@ -149,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     for group in GROUPS:
-        group.add_commands(command)
+        importlib.import_module(f"spdl.cli.{group}").add_commands(command)
     return parser
 
 
@@ -166,6 +167,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: list[str]) -> int:
+    if argv == ["--version"]:  # answered before any command module loads (an editor or a hook asks often)
+        print(f"spdl {__version__}")
+        return EXIT_OK
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
