@@ -9,6 +9,11 @@ index or a call's arguments. The names offered come from the index of the
 last compilation (declarations of the expected kind, parameters and loop
 variables in scope) and from the scan itself (the loop variables and
 parameters written above the cursor in the blocks it is in).
+
+The scan reads at most :data:`SCAN_WINDOW` characters before the cursor
+(:func:`scan_start`), so a keystroke in a 10 MB document costs what one in a
+small file does. `//` comments and strings end at any line end (``\\n``, ``\\r\\n``
+or a bare ``\\r``), as in the lexer.
 """
 
 from __future__ import annotations

@@ -14,6 +14,12 @@ root reads (a :class:`Job`), the job runs in a worker thread, and
 :meth:`Project.install` keeps its result only if none of those inputs changed
 meanwhile (a newer version supersedes it). :meth:`Project.refresh` and
 :meth:`Project.analysis` do the same in the caller's thread, for tests and tools.
+
+A document with a non-file URI (``untitled:``, ``vscode-vfs:``) is named
+``<uri>`` (:func:`uri_to_path`): the front end keeps such a name as it is and
+diagnostics go back to that URI; no include is read for it. A document over
+the source limit of ``spdl check`` is not compiled at all (:func:`oversized`):
+one E005 at 1:1 says so.
 """
 
 from __future__ import annotations
