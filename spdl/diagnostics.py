@@ -123,6 +123,7 @@ CODES: dict[str, str] = {
     "W003": "doc comment attached to nothing",
     "W004": "plan can never be staffed",
     "W005": "tick too fine for time-stepping backends",
+    "W006": "bidirectional control character",
     "W008": "deadline out of reach",
 }
 

@@ -274,6 +274,10 @@ class File:
     statements: list[Stmt]
     comments: list[Comment] = field(default_factory=list)
     source: str = ""
+    #: names declared by statements that failed to parse: (kind, name, span); known, so never "unknown"
+    broken: list[tuple[str, str, Span]] = field(default_factory=list)
+    #: tokens of the text (a comment or a string counts one), for the model-wide limit
+    tokens: int = 0
 
 
 # ---------------------------------------------------------------- visiting

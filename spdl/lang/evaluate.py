@@ -81,11 +81,13 @@ def _sized(self) -> None:
 
 @dataclass(frozen=True, slots=True)
 class Q:
-    """A number in model units; ``dim`` None for a plain number."""
+    """A number in model units; ``dim`` None for a plain number. ``unit`` is the unit it was written
+    in (`kJ` for ``-10 kJ``), kept so a diagnostic can say the value as the user wrote it."""
 
     value: float
     dim: Dim | None
     span: Span | None = None
+    unit: str | None = field(default=None, compare=False)
 
 
 @dataclass(frozen=True, slots=True)
@@ -267,6 +269,8 @@ class Env:
     used: set[Span] = field(default_factory=set)
     #: parameter name → where it was declared (for `unused` warnings and hover)
     declared: dict[str, Span] = field(default_factory=dict)
+    #: parameters declared by statements that failed to parse: a use is dropped quietly (reported there)
+    broken: set[str] = field(default_factory=set)
 
     def lookup(self, name: str) -> Value | None:
         for scope, spans in zip(reversed(self.scopes), reversed(self.spans), strict=True):
@@ -323,6 +327,8 @@ class Evaluator:
         value = env.lookup(e.name)
         if isinstance(value, Failed):
             raise Reported(e.span)
+        if value is None and e.name in env.broken:
+            raise Reported(e.span)
         if value is None and e.name in CONSTANTS and not e.indices:
             return Q(CONSTANTS[e.name], None, e.span)
         if value is None:
@@ -353,7 +359,7 @@ class Evaluator:
                 raise EvalError("E204", f"`{f}` takes 1 argument, found {len(args)}", e.span)
             x = _number(args[0], f)
             if f == "abs":
-                return Q(abs(x.value), x.dim, e.span)
+                return Q(abs(x.value), x.dim, e.span, x.unit)
             if f in ("floor", "ceil", "round"):
                 return Q(float(_MATH1[f](x.value)), x.dim, e.span)
             if f == "sqrt" and x.dim is not None and all(d % 2 == 0 for d in x.dim):
@@ -375,7 +381,7 @@ class Evaluator:
                 _same_dim(nums[0], n, f, e.span)
             pick = min if f == "min" else max
             best = pick(nums, key=lambda q: q.value)
-            return Q(best.value, best.dim, e.span)
+            return Q(best.value, best.dim, e.span, best.unit)
         if f == "atan2":
             if len(args) != 2:
                 raise EvalError("E204", "`atan2` takes 2 arguments", e.span)
@@ -416,14 +422,14 @@ class Evaluator:
         value = self.eval(e.expr, env)
         if not isinstance(value, Q):  # a unit on a list builds a new list
             self._build(value_size(value), e.span)
-        return _apply_unit(value, factor, dim, e.span)
+        return _apply_unit(value, factor, dim, e.span, e.unit)
 
     def _UnaryOp(self, e: ast.UnaryOp, env: Env) -> Value:
         v = self.eval(e.operand, env)
         if e.op == "not":
             return BoolV(not _bool(v), e.span)
         q = _number(v, "-")
-        return Q(-q.value, q.dim, e.span)
+        return Q(-q.value, q.dim, e.span, q.unit)
 
     def _BinOp(self, e: ast.BinOp, env: Env) -> Value:
         op = e.op
@@ -449,7 +455,8 @@ class Evaluator:
             return BoolV(result, e.span)
         if op in ("+", "-"):
             _same_dim(x, y, op, e.span)
-            return Q(x.value + y.value if op == "+" else x.value - y.value, x.dim, e.span)
+            return Q(x.value + y.value if op == "+" else x.value - y.value, x.dim, e.span,
+                     x.unit if x.unit == y.unit else None)
         if op == "*":
             return Q(x.value * y.value, _combine(x.dim, y.dim, 1), e.span)
         if op in ("/", "%"):
@@ -542,20 +549,20 @@ def _plain(v: Value):
     return (type(v).__name__, getattr(v, "value", None))
 
 
-def _apply_unit(v: Value, factor: float, dim: Dim, span: Span) -> Value:
+def _apply_unit(v: Value, factor: float, dim: Dim, span: Span, unit: str | None = None) -> Value:
     """Give ``dim`` to the plain numbers inside ``v`` (``normal(4, 1) s``, ``{3: 0.5} s``)."""
     if isinstance(v, Q):
         if v.dim is not None:
             raise EvalError("E201", f"this already has a unit ({dimension_name(v.dim)})", span)
-        return Q(v.value * factor, dim, span)
+        return Q(v.value * factor, dim, span, unit)
     if isinstance(v, CallV) and (cls := distributions.calls().get(v.func)) is not None:
         times = [p.dim == distributions.TIME for p in cls.params]  # a probability stays plain
-        return CallV(v.func, tuple(_apply_unit(a, factor, dim, a.span) if _is_plain(a) and i < len(times) and times[i] else a
+        return CallV(v.func, tuple(_apply_unit(a, factor, dim, a.span, unit) if _is_plain(a) and i < len(times) and times[i] else a
                                    for i, a in enumerate(v.args)), span)
     if isinstance(v, TableV):
-        return TableV(tuple((_apply_unit(k, factor, dim, k.span) if _is_plain(k) else k, p) for k, p in v.entries), span)
+        return TableV(tuple((_apply_unit(k, factor, dim, k.span, unit) if _is_plain(k) else k, p) for k, p in v.entries), span)
     if isinstance(v, TupleV | ListV):
-        return type(v)(tuple(_apply_unit(a, factor, dim, a.span) if _is_plain(a) else a for a in v.items), span)
+        return type(v)(tuple(_apply_unit(a, factor, dim, a.span, unit) if _is_plain(a) else a for a in v.items), span)
     raise EvalError("E204", f"a unit cannot apply to {describe(v)}", span)
 
 

@@ -40,8 +40,17 @@ from spdl.lang.evaluate import (
     describe,
     format_index,
 )
-from spdl.lang.parser import MAX_DEPTH, parse
-from spdl.lang.sources import SourceError, is_regular_file, max_source_bytes, read_source_file, too_large_help
+from spdl.lang.parser import DECLARATIONS_VARIABLE, MAX_DEPTH, max_declarations, max_tokens, parse
+from spdl.lang.sources import (
+    HARD_LINKS_HELP,
+    SourceError,
+    hard_links_reason,
+    is_regular_file,
+    link_count,
+    max_source_bytes,
+    read_source_file,
+    too_large_help,
+)
 from spdl.lang.units import BASE_DIMENSIONS, DEFAULT_UNITS, UnitSystem
 
 #: units of work (statements, loop iterations, loops and conditions evaluated: :data:`LOOP_SETUP`) one model
@@ -61,6 +70,9 @@ MAX_NESTING = MAX_DEPTH
 MAX_NAME_LENGTH = 1024
 #: suffix every included file must have
 SOURCE_SUFFIX = ".spd"
+#: precedence arcs one model may have: `precedence xs -> xs` over 1,000 jobs makes 1,000,000 (10 s, 935 MB
+#: downstream), so the product of two lists is counted before a single arc is built
+MAX_ARCS = 200_000
 
 
 @dataclass(slots=True)
@@ -161,6 +173,11 @@ class Expanded:
     failed_includes: list[Diagnostic] = field(default_factory=list)
     #: unknown names left unreported because an include failed
     suppressed: int = 0
+    #: names declared by statements that failed to parse (by name: where): known but broken, so a use
+    #: of one is dropped quietly instead of being reported as unknown (one mistake, one diagnostic)
+    broken: dict[str, Span] = field(default_factory=dict)
+    #: the parameters among them
+    broken_params: set[str] = field(default_factory=set)
 
 
 class _Docs:
@@ -213,16 +230,26 @@ class Expander(ast.Visitor[None]):
         #: ``-D NAME=VALUE``: top-level parameters whose value is given from outside (see :func:`override_source`)
         self.params = dict(params or {})
         self.overrides: dict[str, ast.Expr] = {}
+        #: tokens of the files parsed so far, and declarations expanded so far (model-wide limits)
+        self.tokens = 0
+        self.max_declarations = max_declarations()
 
     # files ---------------------------------------------------------------
     def run(self, text: str, path: str) -> Expanded:
         self.out.include_roots = self._roots(path)
-        self.budget -= len(text)
+        size = len(text) if text.isascii() else len(text.encode("utf-8", "surrogatepass"))
+        if size > self.budget:
+            # text given to the API is held to the cap a file on disk is (spdl.check(text), the language server)
+            self.out.files[path] = ast.File(path, [], [], text)
+            self._diag("E005", f"the source has {size:,} bytes; the limit is {self.budget:,}",
+                       _position_span(text, path, _char_at_byte(text, self.budget)), help=too_large_help())
+            return self.out
+        self.budget -= size
         root = self._load(text, path)
         self._collect_units(root, [path])
         self.evaluator = Evaluator(self.out.units)
         self._parse_overrides()
-        env = Env()
+        env = Env(broken=set(self.out.broken_params))
         self._walk(root.statements, env, root, [path], {})
         self._unknown_overrides(env)
         if any(d.is_error for d in self.out.diagnostics):
@@ -251,12 +278,17 @@ class Expander(ast.Visitor[None]):
         return roots
 
     def _read_disk(self, path: str) -> str:
-        return read_source_file(path, max(0, self.budget))
+        return read_source_file(path, max(0, self.budget), single_link=True)
 
     def _load(self, text: str, path: str) -> ast.File:
-        file, diagnostics = parse(text, path)
+        file, diagnostics = parse(text, path, max_tokens() - self.tokens)
+        self.tokens += file.tokens
         self.out.files[path] = file
         self.out.diagnostics.extend(diagnostics)
+        for kind, name, span in file.broken:
+            self.out.broken.setdefault(name, span)
+            if kind == "param":
+                self.out.broken_params.add(name)
         self.docs[path] = _Docs(file)
         return file
 
@@ -289,6 +321,11 @@ class Expander(ast.Visitor[None]):
         if regular is False:
             return self._refuse("E504", f"cannot include {_quoted(stmt.path)}: it is not a regular file", stmt,
                                 help="include a `.spd` file (devices, FIFOs and directories are refused)")
+        links = link_count(key) if regular else None
+        if links is not None and links > 1:
+            # never read, so its content can never be quoted in a diagnostic
+            return self._refuse("E503", f"cannot include {_quoted(stmt.path)}: {hard_links_reason(links)}", stmt,
+                                help=HARD_LINKS_HELP)
         if regular is None and not self.custom_read:
             return self._refuse("E501", f"cannot include {_quoted(stmt.path)}: not found", stmt, notes=[f"looked for {key}"],
                                 help="paths are relative to the including file")
@@ -449,12 +486,26 @@ class Expander(ast.Visitor[None]):
                 items.append(self._item(item, env, loop))
             except EvalError as error:
                 self._eval_error(error, loop)
+        if len(out.decls) + len(out.operations) >= self.max_declarations:
+            self._diag("E205", f"the model declares more than {self.max_declarations:,} names (points, components, "
+                       f"joints, robots, jobs, operations); the limit is {self.max_declarations:,}", s.name.span,
+                       help=f"reduce the loop ranges, or raise the limit with the environment variable {DECLARATIONS_VARIABLE}",
+                       notes=[f"in the loop iteration {_iteration(loop)}"] if loop else None)
+            raise _Stop
         out.decls.append(FlatDecl(s.kind, name, s.name.span, s.span, items, docs.take(s.span.line), _iteration(loop)))
 
     def visit_Precedence(self, s: ast.Precedence, env: Env, file: ast.File, stack: list[str], loop: dict) -> None:
         out = self.out
         for chain in s.chains:
             groups = [self._group(g, env) for g in chain]
+            arcs = sum(len(left) * len(right) for left, right in zip(groups, groups[1:], strict=False))
+            if len(out.arcs) + arcs > MAX_ARCS:
+                sizes = " x ".join(f"{len(g):,}" for g in groups)
+                raise EvalError("E205", f"this precedence makes {arcs:,} arcs (lists of {sizes}); a model may have "
+                                f"at most {MAX_ARCS:,}", s.span,
+                                notes=[f"the model had {len(out.arcs):,} arcs before it"] if out.arcs else None,
+                                help="a list on each side makes an arc from every job on the left to every job on "
+                                     "the right: chain the jobs instead, or order groups through fewer jobs")
             for left, right in zip(groups, groups[1:], strict=False):
                 for a in left:
                     for b in right:
@@ -613,6 +664,8 @@ class Expander(ast.Visitor[None]):
     def _eval_error(self, error: EvalError, loop: dict) -> None:
         if isinstance(error, Reported):
             return
+        if isinstance(error, UnknownName) and error.name in self.out.broken:
+            return  # declared by a statement that failed to parse (reported there)
         if isinstance(error, UnknownName) and self.out.failed_includes:
             self.out.suppressed += 1  # the file that failed to include may declare it
             return
@@ -698,6 +751,19 @@ def _literal_length(iterable: ast.Expr | ast.Range) -> int:
             return 0  # reported when the loop runs
         bounds.append(int(-value if negative else value))
     return max(0, bounds[1] - bounds[0] + (1 if iterable.inclusive else 0))
+
+
+def _char_at_byte(text: str, limit: int) -> int:
+    """The index of the character holding byte ``limit`` of ``text`` in UTF-8."""
+    if text.isascii():
+        return min(limit, len(text))
+    return len(text.encode("utf-8", "surrogatepass")[:limit].decode("utf-8", "ignore"))
+
+
+def _position_span(text: str, path: str, pos: int) -> Span:
+    line = text.count("\n", 0, pos) + 1
+    column = pos - (text.rfind("\n", 0, pos) + 1) + 1
+    return Span(path, line, column, line, column + 1)
 
 
 def _real(path: str) -> str:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import difflib
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -18,7 +19,7 @@ from spdl.diagnostics import Diagnostic, Severity, Span
 from spdl.distributions import Constant, Discrete, DistributionError
 from spdl.lang.evaluate import BoolV, CallV, Failed, ListV, NameRef, Q, Str, TableV, TupleV, Value, describe
 from spdl.lang.expand import Expanded, FlatAbility, FlatDecl, FlatPlan, FlatProperty
-from spdl.lang.units import DISTANCE, ENERGY, ENERGY_PER_DISTANCE, MASS, SPEED, TIME, Dim, dimension_name
+from spdl.lang.units import DISTANCE, ENERGY, ENERGY_PER_DISTANCE, MASS, SPEED, TIME, Dim, UnitError, dimension_name
 
 #: unknown names that get a "did you mean" (each costs a pass over every declared name)
 MAX_SUGGESTIONS = 100
@@ -141,6 +142,8 @@ class Lowerer:
         if other:
             raise self.bad("E104", f"`{name}` is {_a(other[0])}, but {_a(kind)} is expected here", value.span,
                            notes=[f"`{name}` is declared at {self.symbols[other[0]][name].span}"])
+        if value.base in self.x.broken:  # declared by a statement that failed to parse (reported there)
+            raise _Bad
         if self.x.failed_includes:  # the file that failed to include may declare it: say so once, there
             self.x.suppressed += 1
             raise _Bad
@@ -213,12 +216,25 @@ class Lowerer:
             if not math.isfinite(v.value):
                 raise self.bad("E108", "the value is not finite", v.span)
             if positive and v.value <= 0:
-                raise self.bad("E108", f"{self._subject()}must be greater than zero, found {v.value:g}", v.span)
+                raise self.bad("E108", f"{self._subject()}must be greater than zero, found {self.written(v)}", v.span)
             if nonnegative and v.value < 0:
-                raise self.bad("E108", f"{self._subject()}must not be negative, found {v.value:g}", v.span)
+                raise self.bad("E108", f"{self._subject()}must not be negative, found {self.written(v)}", v.span)
             return v.value
 
         return convert
+
+    def written(self, v: Q) -> str:
+        """``v`` as the user wrote it: in its own unit (`-10 kJ`, not `-10000` joules), else in the model's."""
+        if v.unit is not None and v.dim is not None:
+            try:
+                factor, _ = self.units.convert(v.unit)
+            except UnitError:
+                factor = 0.0
+            if factor and math.isfinite(v.value / factor):
+                return f"{v.value / factor:g} {v.unit}"
+        if v.dim is not None:
+            return f"{v.value:g} {self.units.describe(v.dim)}"
+        return f"{v.value:g}"
 
     def plain(self, v: Value, *, low=None, high=None, whole=False) -> float:
         if not isinstance(v, Q) or v.dim is not None:
@@ -310,9 +326,21 @@ class Lowerer:
                 return Discrete.from_table([time(k) for k, _ in v.entries], [self.probability(p) for _, p in v.entries])
         except DistributionError as e:
             span = v.args[e.arg].span if isinstance(v, CallV) and e.arg is not None else v.span
-            raise self.bad(e.code, e.message, span, notes=e.notes, help=e.help) from None
+            raise self.bad(e.code, self._as_written(e.message, v), span, notes=e.notes, help=e.help) from None
         spelled = ", ".join(f"`{name}`" for name in calls)
         raise self.bad("E108", f"expected a duration or a distribution ({spelled}, `{{value: probability}}`), found {describe(v)}", v.span)
+
+    def _as_written(self, message: str, v: Value) -> str:
+        """A distribution's message with the values after "found" said in the unit the user wrote
+        (``normal(4, -0.5) min`` is "found -0.5 min", not "found -30")."""
+        head, found, tail = message.partition("found ")
+        if not found or not isinstance(v, CallV):
+            return message
+        for a in v.args:
+            if isinstance(a, Q) and a.unit is not None:
+                said = self.written(a).replace("\\", "\\\\")
+                tail = re.sub(rf"(?<![\w.]){re.escape(f'{a.value:g}')}(?![\w.])", said, tail, count=1)
+        return head + found + tail
 
     def _distribution_arg(self, dim: str, a: Value) -> float:
         if dim == distributions.TIME:
@@ -618,6 +646,8 @@ class Lowerer:
             name = item.target.name
             kinds = [k for k in ("component", "joint", "robot", "job") if name in self.symbols[k]]
             if not kinds:
+                if item.target.base in self.x.broken:
+                    continue
                 if self.x.failed_includes:
                     self.x.suppressed += 1
                     continue

@@ -11,16 +11,20 @@ from __future__ import annotations
 import bisect
 import contextlib
 import copy
+import difflib
 import functools
 import gc
+import os
 import re
+import unicodedata
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from spdl.diagnostics import Diagnostic, Span
+from spdl.diagnostics import Diagnostic, Severity, Span
 from spdl.lang import ast
 
 MAX_ERRORS = 25
@@ -127,11 +131,20 @@ def describe_expected(names: set[str]) -> str:
 
 
 class _Scan:
-    """A light pass over the raw text: statement boundaries, nesting, bad comments."""
+    """A light pass over the raw text: statement boundaries, nesting, bad comments, and the
+    counts the limits need before Lark sees the text (tokens, declarations, operator chains).
 
-    def __init__(self, text: str):
+    One regular expression steps from token to token, so a comment, a string, a name or a run
+    of blanks costs one step whatever its length.
+    """
+
+    def __init__(self, text: str, max_declarations: int = 2**62):
         self.text = text
+        self.max_declarations = max_declarations
+        #: where the declaration past ``max_declarations`` starts
+        self.declarations_over: int | None = None
         self.statements: list[tuple[int, int]] = []
+        self._starts: list[int] = []
         self.max_nesting = 0
         self.nesting_at = 0
         self.unterminated: tuple[int, str] | None = None
@@ -139,60 +152,96 @@ class _Scan:
         self.unclosed: list[tuple[int, int]] = []
         #: position of the `{` still open at the end of the text
         self.open_at_end: int | None = None
+        #: tokens (a comment or a string counts one) and declaration keywords outside comments and strings
+        self.tokens = 0
+        self.declarations = 0
+        #: the first chain of operators too long to parse: (where the expression starts, the operator past the limit)
+        self.chain: tuple[int, int] | None = None
         self._run()
 
     def _run(self) -> None:
         text, n = self.text, len(self.text)
+        match = _SCAN_TOKEN.match
         i, depth, nesting, start, open_brace = 0, 0, 0, None, 0
         line_start = True
-        keyword_re = re.compile(r"({})\b".format("|".join(STATEMENT_KEYWORDS)))
-        # statements nest in `for` and `if` bodies; `distance = ...` is a unit setting or a property
-        nesting_re = re.compile(r"(for|if)\b")
-        property_re = re.compile(r"distance\s*=")
+        tokens = declarations = 0
+        #: per bracket level: the operators of the running expression by precedence, and where it starts
+        counts = [0] * len(_CHAIN_LIMITS)
+        chain_start: int | None = None
+        stack: list[tuple[list[int], int | None]] = []
         while i < n:
-            c = text[i]
-            if c == "\n":
-                line_start = True
-                i += 1
+            m = match(text, i)
+            assert m is not None  # (the last alternative matches any character)
+            kind = m.lastgroup
+            j = m.end()
+            if kind == "blank":
+                if "\n" in m.group():
+                    line_start = True
+                i = j
                 continue
-            if c in " \t\r\f":
-                i += 1
+            tokens += 1
+            if kind == "line_comment":
+                i = j
                 continue
-            if text.startswith("//", i):
-                j = text.find("\n", i)
-                i = n if j < 0 else j
-                continue
-            if text.startswith("/*", i):
-                j = text.find("*/", i + 2)
-                if j < 0:
+            if kind == "block_comment":
+                if not m.group().endswith("*/") or j - i < 4:
                     self.unterminated = (i, "comment")
                     break
-                i = j + 2
+                i = j
                 continue
             at_line_start, line_start = line_start, False
-            if (at_line_start and depth > 0 and start is not None and keyword_re.match(text, i) and _column(text, i) == 1
-                    and not nesting_re.match(text, start) and not property_re.match(text, i)):
-                # a statement keyword at column 1 inside a block: a `}` is missing
-                self.statements.append((start, i))
-                self.unclosed.append((open_brace, i))
-                start, depth = None, 0
+            if kind == "word" and at_line_start and depth > 0 and start is not None and (i == 0 or text[i - 1] == "\n"):
+                word = m.group()
+                if (word in _STATEMENT_WORDS and not _NESTING_RE.match(text, start)
+                        and not (word == "distance" and _PROPERTY_RE.match(text, i))):
+                    # a statement keyword at column 1 inside a block: a `}` is missing
+                    self._add(start, i)
+                    self.unclosed.append((open_brace, i))
+                    start, depth = None, 0
             if start is None:
                 start = i
-            if c == '"':
-                m = re.compile(r'"([^"\\\n]|\\.)*"').match(text, i)
-                if not m:
-                    self.unterminated = (i, "string")
-                    j = text.find("\n", i)
-                    i = n if j < 0 else j
-                    continue
-                i = m.end()
+            if kind == "bad_string":
+                self.unterminated = (i, "string")
+                k = text.find("\n", i)
+                i = n if k < 0 else k
+                continue
+            if kind == "word" or kind == "string":
+                if kind == "word":
+                    word = m.group()
+                    if word in _DECLARING_WORDS:
+                        declarations += 1
+                        if declarations == self.max_declarations + 1:
+                            self.declarations_over = i
+                    level = _WORD_LEVELS.get(word)
+                    if level is not None:
+                        chain_start = self._operator(counts, level, i, chain_start)
+                        i = j
+                        continue
+                if chain_start is None:
+                    chain_start = i
+                counts[_UNARY] = 0
+                i = j
+                continue
+            c = m.group()
+            level = _OPERATOR_LEVELS.get(c)
+            if level is not None:
+                if c == "-" and (chain_start is None or _after_operator(text, i)):
+                    level = _UNARY
+                chain_start = self._operator(counts, level, i, chain_start if chain_start is not None else i)
+                i = j
                 continue
             if c in "([{":
+                stack.append((counts, chain_start))
+                counts, chain_start = [0] * len(_CHAIN_LIMITS), None
                 nesting += 1
                 if nesting > self.max_nesting:
                     self.max_nesting, self.nesting_at = nesting, i
             elif c in ")]}":
+                counts, chain_start = stack.pop() if stack else ([0] * len(_CHAIN_LIMITS), None)
+                counts[_UNARY] = 0
                 nesting = max(0, nesting - 1)
+            elif c in ",;:=":
+                counts, chain_start = [0] * len(_CHAIN_LIMITS), None
             if c == "{":
                 if depth == 0:
                     open_brace = i
@@ -200,25 +249,76 @@ class _Scan:
             elif c == "}":
                 depth = max(0, depth - 1)
                 if depth == 0:
-                    self.statements.append((start, i + 1))
+                    self._add(start, i + 1)
                     start = None
+                    counts, chain_start, stack = [0] * len(_CHAIN_LIMITS), None, []
             elif c == ";" and depth == 0:
-                self.statements.append((start, i + 1))
+                self._add(start, i + 1)
                 start = None
-            i += 1
+                counts, chain_start, stack = [0] * len(_CHAIN_LIMITS), None, []
+            i = j
         if start is not None:
-            self.statements.append((start, n))
+            self._add(start, n)
         if depth > 0:
             self.open_at_end = open_brace
+        self.tokens, self.declarations = tokens, declarations
+
+    def _operator(self, counts: list[int], level: int, at: int, chain_start: int | None) -> int | None:
+        """Count an operator of precedence ``level``; note the first chain that exceeds its limit."""
+        counts[level] += 1
+        for k in range(level + 1, len(counts)):
+            counts[k] = 0
+        if counts[level] > _CHAIN_LIMITS[level] and self.chain is None:
+            self.chain = (chain_start if chain_start is not None else at, at)
+        return chain_start if chain_start is not None else at
+
+    def _add(self, start: int | None, end: int) -> None:
+        if start is None:
+            start = end
+        self.statements.append((start, end))
+        self._starts.append(start)
 
     def statement_at(self, pos: int) -> tuple[int, int] | None:
-        for s, e in self.statements:
-            if s <= pos < e:
-                return s, e
-        for s, e in self.statements:  # error just past a statement: the next one
-            if s >= pos:
-                return s, e
-        return self.statements[-1] if self.statements else None
+        if not self.statements:
+            return None
+        k = bisect.bisect_right(self._starts, pos) - 1
+        if k >= 0 and self.statements[k][0] <= pos < self.statements[k][1]:
+            return self.statements[k]
+        if k + 1 < len(self.statements):  # error just past a statement: the next one
+            return self.statements[k + 1]
+        return self.statements[-1]
+
+
+#: one token of the scan; a block comment without its `*/` matches to the end of the text
+_SCAN_TOKEN = re.compile(
+    r'(?P<blank>[ \t\r\f\n]+)'
+    r'|(?P<line_comment>//[^\n]*)'
+    r'|(?P<block_comment>/\*(?:[^*]*\*+(?:[^/*][^*]*\*+)*/|[\s\S]*))'
+    r'|(?P<string>"[^"\\\n]*(?:\\.[^"\\\n]*)*")'
+    r'|(?P<bad_string>")'
+    r'|(?P<word>[A-Za-z0-9_]+)'
+    r'|(?P<punct>->|<->|==|!=|<=|>=|\.\.=?|[\s\S])'
+)
+_STATEMENT_WORDS = frozenset(STATEMENT_KEYWORDS)
+# statements nest in `for` and `if` bodies; `distance = ...` is a unit setting or a property
+_NESTING_RE = re.compile(r"(for|if)\b")
+_PROPERTY_RE = re.compile(r"distance\s*=")
+#: words that declare a name (counted against :data:`MAX_DECLARATIONS`)
+_DECLARING_WORDS = frozenset(("point", "component", "joint", "robot", "job", "template", "scenario", "operation"))
+#: precedence levels of operators, loosest first, and how many of one level a chain may have before the
+#: tree builder refuses it (a `+`/`*` chain of 100 makes a rule of 201 children; `and`/`or` fold 201
+#: operands; `^`, unary `-` and `not` nest one level each)
+_OR, _AND, _NOT, _CMP, _ADD, _MUL, _UNARY, _POW = range(8)
+_CHAIN_LIMITS = (200, 200, 200, 200, 100, 100, 200, 200)
+_WORD_LEVELS = {"or": _OR, "and": _AND, "not": _NOT}
+_OPERATOR_LEVELS = {"+": _ADD, "-": _ADD, "*": _MUL, "/": _MUL, "%": _MUL, "^": _POW,
+                    **{op: _CMP for op in ("==", "!=", "<=", ">=", "<", ">")}}
+
+
+def _after_operator(text: str, pos: int) -> bool:
+    """Whether the `-` at ``pos`` follows an operator or an opening bracket (so it is unary)."""
+    k = _blank_start(text, pos)
+    return k == 0 or text[k - 1] in "+-*/%^([{,=:<>!"
 
 
 def _column(text: str, pos: int) -> int:
@@ -259,18 +359,35 @@ def gc_paused():
             gc.enable()
 
 
-def parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]]:
-    """Parse ``text``; return the tree of what parsed and the syntax diagnostics."""
+def parse(text: str, file: str = "<input>", token_budget: int | None = None) -> tuple[ast.File, list[Diagnostic]]:
+    """Parse ``text``; return the tree of what parsed and the syntax diagnostics. ``token_budget``
+    is what is left of the model's tokens (:func:`max_tokens`) when other files came first."""
     with gc_paused():
-        return _parse(text, file)
+        return _parse(text, file, token_budget)
 
 
-def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]]:
+def _parse(text: str, file: str = "<input>", token_budget: int | None = None) -> tuple[ast.File, list[Diagnostic]]:
     """Parse ``text``; return the tree of what parsed and the syntax diagnostics."""
     diagnostics: list[Diagnostic] = []
     comments: list[ast.Comment] = []
-    scan = _Scan(text)
+    text = normalize_newlines(text)
+    limit = max_tokens() if token_budget is None else max(0, token_budget)
+    refused = _over_token_limit(text, file, limit)
+    if refused is not None:
+        return ast.File(file, [], [], text, tokens=limit + 1), [refused]
+    scan = _Scan(text, max_declarations())
+    tokens = scan.tokens
+    if scan.declarations_over is not None:
+        over = scan.declarations_over
+        return ast.File(file, [], [], text, tokens=tokens), [Diagnostic(
+            "E005", f"this file declares more than {max_declarations():,} names; the limit is {max_declarations():,}",
+            _span_at(text, file, over, over + 1), notes=[f"it has {scan.declarations:,} declarations"],
+            help=f"split the model, generate the declarations with `for` loops, or raise the limit with the "
+                 f"environment variable {DECLARATIONS_VARIABLE}")]
+    diagnostics.extend(_bidi_warnings(text, file))
     work = text
+    #: statements blanked out because of an error: the names they declare are known, though broken
+    masked: list[tuple[int, int]] = []
     if scan.unterminated:
         pos, what = scan.unterminated
         diagnostics.append(
@@ -283,15 +400,17 @@ def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]
         )
         if what == "comment":
             work = _mask(work, pos, len(text))
+            masked.append((pos, len(text)))
         else:
             end = text.find("\n", pos)
             end = len(text) if end < 0 else end
             region: tuple[int, int] | None  # (a statement's bounds; below, one that may not exist)
             region = scan.statement_at(pos) or (pos, end)
             work = _mask(work, min(region[0], pos), max(region[1], end))
+            masked.append((min(region[0], pos), max(region[1], end)))
         scan = _Scan(work)
     if _LONG_WORD.search(work):
-        work = _mask_long_words(work, text, file, scan, diagnostics)
+        work = _mask_long_words(work, text, file, scan, diagnostics, masked)
     if scan.max_nesting > 64:
         diagnostics.append(
             Diagnostic(
@@ -303,10 +422,30 @@ def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]
         )
         region = scan.statement_at(scan.nesting_at) or (0, len(work))
         work = _mask(work, *region)
+        masked.append(region)
+    elif scan.chain is not None:
+        # refused before parsing: Lark would build the whole chain first (400,000 terms: 11 s)
+        begin, at = scan.chain
+        diagnostics.append(Diagnostic(
+            "E004", f"this expression chains more than {_CHAIN_LIMITS[_level_at(text, at)]} operators of one kind; "
+            f"it would nest too deep", _span_at(text, file, begin, at + 1),
+            help="split the expression with `param` declarations"))
+        region = scan.statement_at(at) or (0, len(work))
+        work = _mask(work, *region)
+        masked.append(region)
 
-    if scan.unclosed and _parses(work, file):
-        scan.unclosed.clear()  # a keyword in column 1, but nothing is missing
-    for brace, keyword in scan.unclosed:
+    unclosed = list(scan.unclosed)
+    if unclosed and _parses(work, file):
+        unclosed.clear()  # a keyword in column 1, but nothing is missing
+    for brace, keyword in unclosed:
+        region = next(((s, e) for s, e in scan.statements if e == keyword), None)
+        extra = _extra_brace(work, region) if region else None
+        if extra is not None:
+            # one `{` too many: blank it and keep the statement (as a missing `;` is supplied)
+            diagnostics.append(Diagnostic("E001", "extra `{`: this block is opened twice", _span_at(text, file, extra, extra + 1),
+                                          help="remove this `{`"))
+            work = _mask(work, extra, extra + 1)
+            continue
         diagnostics.append(
             Diagnostic(
                 "E001",
@@ -316,13 +455,22 @@ def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]
                 help="add `}` at the end of the block",
             )
         )
-        region = next(((s, e) for s, e in scan.statements if e == keyword), None)
         if region:
             work = _mask(work, *region)
+            masked.append(region)
+    if scan.open_at_end is not None and not unclosed:
+        last = scan.statement_at(scan.open_at_end)
+        extra = _extra_brace(work, last) if last else None
+        if extra is not None:
+            diagnostics.append(Diagnostic("E001", "extra `{`: this block is opened twice", _span_at(text, file, extra, extra + 1),
+                                          help="remove this `{`"))
+            work = _mask(work, extra, extra + 1)
 
     tree = None
     #: missing `;` the parser supplied to go on (by position, kept across re-parses)
     inserted: dict[int, Diagnostic] = {}
+    #: the statements of ``work``: masking keeps every other statement's bounds, so one scan serves every retry
+    rescan: _Scan | None = None
     for _ in range(MAX_ERRORS + 1):
         comments.clear()
         try:
@@ -334,16 +482,209 @@ def _parse(text: str, file: str = "<input>") -> tuple[ast.File, list[Diagnostic]
             if len(diagnostics) >= MAX_ERRORS:
                 diagnostics.append(Diagnostic("E001", f"too many syntax errors; stopped after {MAX_ERRORS}", diag.span))
                 break
-            rescan = _Scan(work)
+            if rescan is None:
+                rescan = _Scan(work)
             region = rescan.statement_at(pos)
             if region is None or not work[region[0] : region[1]].strip():
                 break
             work = _mask(work, *region)
+            masked.append(region)
     diagnostics.extend(inserted.values())
+    invalid = {d.span for d in diagnostics if d.code == "E002"}
+    diagnostics = [d for d in diagnostics if d.code != "W006" or d.span not in invalid]  # one diagnostic a character
     builder = _Builder(file, diagnostics)
     statements = builder.statements(tree) if tree is not None else []
     diagnostics.sort(key=lambda d: (d.span.line, d.span.column) if d.span else (0, 0))
-    return ast.File(file, statements, [c for c in comments], text), diagnostics
+    broken = _broken_names(text, file, masked)
+    return ast.File(file, statements, [c for c in comments], text, broken=broken, tokens=tokens), diagnostics
+
+
+def _level_at(text: str, pos: int) -> int:
+    m = _SCAN_TOKEN.match(text, pos)
+    word = m.group() if m else ""
+    return _WORD_LEVELS.get(word, _OPERATOR_LEVELS.get(word, _ADD))
+
+
+# ---------------------------------------------------------------- limits before parsing
+
+#: tokens one file may have (a comment or a string counts one); Lark keeps ~800 bytes a token
+#: alive through the front end, so this keeps a model well under 1 GiB
+DEFAULT_MAX_TOKENS = 1_000_000
+#: declarations (`job`, `robot`, `param`, ...) one file may write and one model may generate
+DEFAULT_MAX_DECLARATIONS = 50_000
+TOKENS_VARIABLE = "SPDL_MAX_TOKENS"
+DECLARATIONS_VARIABLE = "SPDL_MAX_DECLARATIONS"
+
+
+def _env_limit(variable: str, default: int) -> int:
+    raw = os.environ.get(variable, "").strip()
+    if raw:
+        try:
+            return max(0, int(float(raw)))
+        except (ValueError, OverflowError):
+            pass  # a malformed override does not lift the limit
+    return default
+
+
+def max_tokens() -> int:
+    """The token limit in force: ``$SPDL_MAX_TOKENS``, else 1,000,000."""
+    return _env_limit(TOKENS_VARIABLE, DEFAULT_MAX_TOKENS)
+
+
+def max_declarations() -> int:
+    """The declaration limit in force: ``$SPDL_MAX_DECLARATIONS``, else 50,000."""
+    return _env_limit(DECLARATIONS_VARIABLE, DEFAULT_MAX_DECLARATIONS)
+
+
+_LONE_CR = re.compile(r"\r(?!\n)")
+
+
+def normalize_newlines(text: str) -> str:
+    """A bare CR made a line feed (same length, so every offset stays): editors end a line at a bare CR,
+    so the lexer must too, or `// x<CR>robot w { ... }` hides `robot w` in a comment."""
+    return _LONE_CR.sub("\n", text) if "\r" in text else text
+
+
+#: bytes → ``a`` for a word character, ``.`` for anything else that is no blank; ASCII-encoded text
+#: (non-ASCII replaced by ``?``, one byte a character) keeps every offset
+_TOKEN_TABLE = bytes(
+    ord("a") if chr(b).isalnum() and b < 128 or b in b"_?" else ord(" ") if b in b" \t\r\n\f" else ord(".")
+    for b in range(256)
+)
+_ESTIMATE_TOKEN = re.compile(rb"a+|\.")
+_COMMENT_OR_STRING = re.compile(r'//[^\n]*|/\*[^*]*\*+(?:[^/*][^*]*\*+)*/|"[^"\\\n]*(?:\\.[^"\\\n]*)*"')
+_CHUNK = 1 << 20
+
+
+def _estimate(marks: bytes) -> int:
+    """Tokens of ``marks`` (see :data:`_TOKEN_TABLE`): every ``.`` and every run of ``a``; at least the
+    lexer's count, as a comment or a string counts one there and at least one here."""
+    return marks.count(b".") + marks.count(b" a") + marks.count(b".a") + (marks[:1] == b"a")
+
+
+def _over_token_limit(text: str, file: str, limit: int) -> Diagnostic | None:
+    """E005 when ``text`` has more than ``limit`` tokens, found in C-speed passes (16 MiB of `;`
+    takes a fraction of a second), so the scan and Lark never walk such a text."""
+    if len(text) <= limit:
+        return None  # a token is at least one character
+    marks = text.encode("ascii", "replace").translate(_TOKEN_TABLE)
+    if _estimate(marks) <= limit:
+        return None
+    # comments and strings inflate the estimate: count each of them once
+    stripped = _COMMENT_OR_STRING.sub("\x01", text)
+    if _estimate(stripped.encode("ascii", "replace").translate(_TOKEN_TABLE)) <= limit:
+        return None
+    pos = _token_position(marks, limit + 1)
+    total = max_tokens()
+    said = f"the limit is {limit:,}" if limit >= total else f"the model's limit is {total:,} and the files before it used the rest"
+    return Diagnostic("E005", f"this file has more than {limit:,} tokens; {said}",
+                      _span_at(text, file, pos, pos + 1), help="split the model into smaller files, generate "
+                      f"repetitive parts with `for` loops, or raise the limit with the environment variable {TOKENS_VARIABLE}")
+
+
+def _token_position(marks: bytes, nth: int) -> int:
+    """Where the ``nth`` token (as :func:`_estimate` counts) starts, one megabyte at a time."""
+    seen = 0
+    for lo in range(0, len(marks), _CHUNK):
+        hi = lo + _CHUNK
+        chunk, pairs = marks[lo:hi], marks[max(0, lo - 1) : hi]
+        inside = chunk.count(b".") + pairs.count(b" a") + pairs.count(b".a") + (lo == 0 and chunk[:1] == b"a")
+        if seen + inside >= nth:
+            for m in _ESTIMATE_TOKEN.finditer(marks, lo, hi):
+                if m.start() == lo and lo > 0 and marks[lo - 1] == ord("a") and m.group()[:1] == b"a":
+                    continue  # a word that began in the chunk before
+                seen += 1
+                if seen >= nth:
+                    return m.start()
+            return hi
+        seen += inside
+    return max(0, len(marks) - 1)
+
+
+# ---------------------------------------------------------------- what the eye sees
+
+#: bidirectional control characters: they reorder how text is displayed, not how it is read ("Trojan source")
+BIDI_CONTROLS = "\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069\u200e\u200f\u061c"
+_BIDI = re.compile(f"[{BIDI_CONTROLS}]")
+
+
+def _bidi_warnings(text: str, file: str) -> list[Diagnostic]:
+    """W006 at each bidirectional control character (at most :data:`MAX_ERRORS`): in a comment or a string it
+    can make the code displayed differ from the code the compiler reads (CVE-2021-42574)."""
+    if text.isascii():
+        return []
+    found = []
+    for m in _BIDI.finditer(text):
+        ch = m.group()
+        found.append(Diagnostic(
+            "W006", f"bidirectional control character U+{ord(ch):04X} ({unicodedata.name(ch, 'unnamed').lower()})",
+            _span_at(text, file, m.start(), m.start() + 1), Severity.WARNING,
+            notes=["it changes how the text around it is displayed, not how it is read: what an editor shows "
+                   "may not be what the compiler sees"],
+            help="remove it (in a string, write the text without it)"))
+        if len(found) >= MAX_ERRORS:
+            break
+    return found
+
+
+# ---------------------------------------------------------------- recovery
+
+def _extra_brace(work: str, region: tuple[int, int]) -> int | None:
+    """The `{` whose removal alone makes the statement in ``region`` parse (the later one of two), if any."""
+    start, end = region
+    braces = [m.start() for m in _SCAN_TOKEN.finditer(work, start, end) if m.group() == "{"]
+    if len(braces) < 2 or len(braces) > 32:
+        return None
+    blank = " " * start
+    for pos in reversed(braces):
+        if _parses(blank + work[start:pos] + " " + work[pos + 1 : end], "<trial>"):
+            return pos
+    return None
+
+
+_DECLARES = re.compile(
+    r"\b(point|component|joint|robot|job|template|scenario|param|operation)\s+([A-Za-z_][A-Za-z0-9_]*)"
+    r"((?:\s*,\s*[A-Za-z_][A-Za-z0-9_]*)*)")
+_FIRST_WORD = re.compile(r"\s*([A-Za-z_][A-Za-z0-9_]*)\s+([A-Za-z_][A-Za-z0-9_]*)")
+
+
+def _broken_names(text: str, file: str, regions: list[tuple[int, int]]) -> list[tuple[str, str, Span]]:
+    """The names the statements in ``regions`` (blanked out after an error) declare, with their kinds:
+    `job move_post {{ ... }`, `component post { weight = 2 kg +; ... }`, a typo'd `robt gripper { ... }`."""
+    out: list[tuple[str, str, Span]] = []
+    if not regions:
+        return out
+    lines = _Lines(text)
+
+    def span(start: int, end: int) -> Span:
+        (line, col), (end_line, end_col) = lines.at(start), lines.at(end)
+        return Span(file, line, col, end_line, end_col)
+
+    for start, end in regions:
+        first = _FIRST_WORD.match(text, start, end)
+        if first and first.group(1) not in _DECLARING_WORDS and first.group(1) != "param":
+            kind = _closest_keyword(first.group(1), _DECLARING_WORDS | {"param"})
+            if kind is not None:
+                out.append((kind, first.group(2), span(first.start(2), first.end(2))))
+        for m in _DECLARES.finditer(text, start, end):
+            out.append((m.group(1), m.group(2), span(m.start(2), m.end(2))))
+            if m.group(1) == "operation" and m.group(3):
+                offset = m.start(3)
+                for extra in re.finditer(r"[A-Za-z_][A-Za-z0-9_]*", m.group(3)):
+                    out.append(("operation", extra.group(), span(offset + extra.start(), offset + extra.end())))
+            if len(out) >= MAX_BROKEN:
+                return out
+    return out
+
+
+#: names read from dropped statements (a dropped file of a million slips must not cost a million spans)
+MAX_BROKEN = 100_000
+
+
+def _closest_keyword(word: str, candidates: Iterable[str]) -> str | None:
+    """The keyword ``word`` is a typo of (`robt` → `robot`), if one is close."""
+    close = difflib.get_close_matches(word, sorted(candidates), n=1, cutoff=0.75)
+    return close[0] if close and close[0] != word else None
 
 
 def _parses(text: str, file: str) -> bool:
@@ -362,7 +703,7 @@ def _parse_collecting(text: str, comments: list[ast.Comment], on_error=None) -> 
     return tree
 
 
-_COMMENT_RE = re.compile(r'"([^"\\\n]|\\.)*"|//[^\n]*|/\*(.|\n)*?\*/')
+_COMMENT_RE = re.compile(r'"[^"\\\n]*(?:\\.[^"\\\n]*)*"|//[^\n]*|/\*[^*]*\*+(?:[^/*][^*]*\*+)*/')
 
 
 def _code_end(text: str, pos: int, comments: dict[int, int] | None = None) -> int:
@@ -412,10 +753,11 @@ class _Lines:
 
 _LONG = "[A-Za-z0-9_]{" + str(MAX_NAME + 1) + ",}"
 _LONG_WORD = re.compile(_LONG)
-_WORD_OR_SKIP = re.compile(r'"(?:[^"\\\n]|\\.)*"|//[^\n]*|/\*[\s\S]*?\*/|' + _LONG)
+_WORD_OR_SKIP = re.compile(r'"[^"\\\n]*(?:\\.[^"\\\n]*)*"|//[^\n]*|/\*[^*]*\*+(?:[^/*][^*]*\*+)*/|' + _LONG)
 
 
-def _mask_long_words(work: str, text: str, file: str, scan: _Scan, diagnostics: list[Diagnostic]) -> str:
+def _mask_long_words(work: str, text: str, file: str, scan: _Scan, diagnostics: list[Diagnostic],
+                     masked: list[tuple[int, int]]) -> str:
     """E005 for each overlong name or number outside strings and comments; its statement is blanked."""
     found = 0
     for m in _WORD_OR_SKIP.finditer(work):
@@ -427,6 +769,7 @@ def _mask_long_words(work: str, text: str, file: str, scan: _Scan, diagnostics: 
                                       _span_at(text, file, m.start(), m.start() + 1), help=f"use a shorter {what}"))
         region = scan.statement_at(m.start()) or (m.start(), m.end())
         work = _mask(work, min(region[0], m.start()), max(region[1], m.end()))
+        masked.append((min(region[0], m.start()), max(region[1], m.end())))
         found += 1
         if found >= MAX_ERRORS:
             break
@@ -562,10 +905,20 @@ def _syntax_diagnostic(text: str, file: str, error: UnexpectedInput) -> tuple[Di
             ),
             pos,
         )
+    typo = _keyword_typo(token, expected)
     return (
-        Diagnostic("E001", f"unexpected {found}; expected {describe_expected(expected)}", span),
+        Diagnostic("E001", f"unexpected {found}; expected {describe_expected(expected)}", span,
+                   help=f"did you mean `{typo}`?" if typo else None),
         pos,
     )
+
+
+def _keyword_typo(token: Token, expected: set[str]) -> str | None:
+    """The keyword a misspelt word stands for where a keyword may stand (`robt gripper` → `robot`)."""
+    if token.type not in ("NAME", "UNIT") or token.value in RESERVED:
+        return None
+    words = [word for word, terminal in _keyword_terminals().items() if terminal in expected]
+    return _closest_keyword(str(token.value), words) if words else None
 
 
 def _span_after(text: str, file: str, pos: int) -> Span:

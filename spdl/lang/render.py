@@ -28,6 +28,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import unicodedata
 from collections.abc import Iterable, Mapping
 from typing import Any, TextIO
@@ -38,6 +39,9 @@ from rich.console import Console
 from rich.text import Text
 
 from spdl.diagnostics import CODES, Diagnostic, Severity, Span
+from spdl.lang.parser import BIDI_CONTROLS
+
+_LINE_END = re.compile(r"\r\n|\r|\n")
 
 FORMATS = ("text", "json", "sarif", "github")
 
@@ -76,7 +80,7 @@ def _sanitize(text: str, keep_newlines: bool = True) -> str:
             out.append(ch)
         elif ch == "\t":
             out.append(" " * TAB_WIDTH)
-        elif unicodedata.category(ch) in ("Cc", "Cs"):
+        elif unicodedata.category(ch) in ("Cc", "Cs") or ch in BIDI_CONTROLS:  # a bidi control reorders the line
             out.append("\N{REPLACEMENT CHARACTER}")
         else:
             out.append(ch)
@@ -89,11 +93,12 @@ def _source_line(sources: Mapping[str, str], span: Span, line: int) -> str | Non
         text = sources.get(os.path.normpath(span.file)) if not span.file.startswith("<") else None
     if text is None:
         return None
-    # Line numbers count "\n" only (as the lexer does), so do not use str.splitlines().
-    lines = text.split("\n")
+    # Lines end at LF, CR LF or a bare CR (as the lexer counts them); str.splitlines() also splits at
+    # form feeds, U+2028 and others, which the lexer does not.
+    lines = _LINE_END.split(text)
     if not 1 <= line <= len(lines):
         return None
-    return lines[line - 1].removesuffix("\r")
+    return lines[line - 1]
 
 
 def _display(line: str) -> list[str]:

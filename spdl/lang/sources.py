@@ -49,16 +49,35 @@ def max_source_bytes(limit: int | None = None) -> int:
     return DEFAULT_MAX_SOURCE_BYTES
 
 
+#: how to include a hard-linked file
+HARD_LINKS_HELP = "replace the link with a copy of the file (e.g. `cp --remove-destination ORIGINAL FILE`)"
+
+
+def hard_links_reason(links: int) -> str:
+    return f"it has {links} hard links, and its other names may be outside the project (no path check can see them)"
+
+
+def link_count(path: str) -> int | None:
+    """How many hard links the file at ``path`` has (None when nothing is there)."""
+    try:
+        return os.stat(path).st_nlink
+    except (OSError, ValueError):
+        return None
+
+
 def too_large_help() -> str:
     return f"split the model into smaller files, or raise the limit with the environment variable {LIMIT_VARIABLE}"
 
 
-def read_source_file(path: str | os.PathLike[str], limit: int | None = None, name: str | None = None) -> str:
+def read_source_file(path: str | os.PathLike[str], limit: int | None = None, name: str | None = None,
+                     single_link: bool = False) -> str:
     """The text of the regular file ``path`` (a BOM dropped), at most ``limit`` bytes.
 
     The file is opened without blocking (a FIFO does not wait for a writer) and
     checked with ``fstat`` on the open descriptor, so a file swapped for a device
-    between a check and the read is still refused. Raises :class:`SourceError`.
+    between a check and the read is still refused. With ``single_link`` (an include)
+    a file with more than one hard link is refused as E503: its other names may lie
+    outside the project, where no path check can see them. Raises :class:`SourceError`.
     """
     shown = name if name is not None else str(path)
     cap = max_source_bytes(limit)
@@ -76,6 +95,8 @@ def read_source_file(path: str | os.PathLike[str], limit: int | None = None, nam
         if not stat.S_ISREG(info.st_mode):
             raise SourceError("E504", shown, f"it is {_kind(info.st_mode)}, not a regular file",
                               help="give the path of a `.spd` file")
+        if single_link and info.st_nlink > 1:
+            raise SourceError("E503", shown, hard_links_reason(info.st_nlink), help=HARD_LINKS_HELP)
         if info.st_size > cap:
             raise SourceError("E005", shown, f"it has {info.st_size:,} bytes; the limit is {cap:,}", help=too_large_help())
         with os.fdopen(fd, "rb", closefd=True) as handle:
@@ -108,8 +129,18 @@ def decode_source(data: bytes, name: str) -> str:
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as error:
-        line = data[: error.start].count(b"\n") + 1
-        raise SourceError("E501", name, f"it is not UTF-8 text (invalid byte on line {line})") from None
+        line, column = _byte_position(data, error.start)
+        raise SourceError("E501", name, f"it is not UTF-8 text (invalid byte on line {line})",
+                          span=Span(name, line, column, line, column + 1)) from None
+
+
+def _byte_position(data: bytes, offset: int) -> tuple[int, int]:
+    """Line and column (1-based, in characters) of byte ``offset``, lines ended as the lexer ends them
+    (LF, CR LF or a bare CR)."""
+    before = data[:offset]
+    line = before.count(b"\n") + before.count(b"\r") - before.count(b"\r\n") + 1
+    start = max(before.rfind(b"\n"), before.rfind(b"\r")) + 1
+    return line, len(before[start:].decode("utf-8", "replace").removeprefix("\ufeff")) + 1
 
 
 def is_regular_file(path: str) -> bool | None:
@@ -145,6 +176,8 @@ __all__ = [
     "LIMIT_VARIABLE",
     "SourceError",
     "decode_source",
+    "hard_links_reason",
+    "link_count",
     "is_regular_file",
     "max_source_bytes",
     "read_source_file",
