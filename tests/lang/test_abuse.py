@@ -183,6 +183,86 @@ def test_deep_nesting_across_includes(tmp_path):
     assert "E205" in api(tmp_path / "n0.spd")["codes"]
 
 
+# issue 20: inputs that ran out of memory or took tens of seconds before a limit was counted before parsing
+_HEAD = "operation a;\nrobot r { can a = 1 s; }\n"
+
+
+def _write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def test_a_five_million_character_string(tmp_path):
+    """Was a MemoryError: the string pattern kept ~330 bytes a character; now linear, refused by E206."""
+    path = _write(tmp_path, "s.spd", _HEAD + 'param s = "' + "x" * 5_000_000 + '";\njob j { plan { a } }\n')
+    assert api(path)["codes"] == ["E206"]
+
+
+def test_a_ten_megabyte_block_comment_is_cheap(tmp_path):
+    """Peaked at 1.6 GB; a closed comment is one token."""
+    path = _write(tmp_path, "c.spd", _HEAD + "/*" + "x" * 10_000_000 + "*/\njob j { plan { a } }\n")
+    assert api(path)["codes"] == []
+
+
+@pytest.mark.parametrize("body", [";" * 16_000_000, "a " * 8_000_000], ids=["semicolons", "names"])
+def test_millions_of_tokens_are_refused_before_parsing(tmp_path, body):
+    """16 MB of `;` was a MemoryError (1 MB took 15 s); 8 million names took 8-12 s."""
+    path = _write(tmp_path, "t.spd", _HEAD + body)
+    assert cli(path) == ["E005"]
+    result = api(path)
+    assert result["codes"] == ["E005"] and "1,000,000 tokens" in result["text"]
+
+
+def test_a_precedence_between_two_long_lists_is_counted_before_it_is_built(tmp_path):
+    """`precedence xs -> xs` over 1,000 jobs made 1,000,000 arcs: 10 s and 935 MB."""
+    jobs = "".join(f"job j{i} {{ plan {{ a }} }}\n" for i in range(1000))
+    names = ", ".join(f"j{i}" for i in range(1000))
+    path = _write(tmp_path, "p.spd", _HEAD + jobs + f"param xs = [{names}];\nprecedence xs -> xs;\n")
+    result = api(path)
+    assert result["codes"] == ["E205"] and "1,000,000 arcs" in result["text"]
+
+
+def test_seventy_thousand_jobs_are_refused_before_parsing(tmp_path):
+    """70,000 one-line jobs took 11-14 s and 510 MB (340,000 a MemoryError)."""
+    path = _write(tmp_path, "j.spd", _HEAD + "".join(f"job j{i} {{ plan {{ a }} }}\n" for i in range(70_000)))
+    result = api(path)
+    assert result["codes"] == ["E005"] and "50,000" in result["text"]
+
+
+def test_generated_declarations_count_against_the_same_limit(tmp_path):
+    path = _write(tmp_path, "g.spd", _HEAD + "for i in 0..60000 { job j[i] { plan { a } } }\n")
+    result = api(path)
+    assert result["codes"] == ["E205"] and "50,000" in result["text"]
+
+
+def test_a_long_operator_chain_is_refused_before_parsing(tmp_path):
+    """`1+1+...+1` with 400,000 terms ran 11 s before E004."""
+    path = _write(tmp_path, "sum.spd", "param x = " + "+".join(["1"] * 400_000) + ";\n")
+    assert api(path)["codes"] == ["E004"]
+
+
+def test_text_given_to_the_api_is_held_to_the_size_cap():
+    """`spdl.check(text)` of 10 MB took 66 s and 2.27 GB; above the 16 MiB cap it is refused unread."""
+    start = time.process_time()
+    [d] = spdl.check("// x\n" * 4_000_000)
+    assert d.code == "E005" and d.span is not None and time.process_time() - start < SECONDS
+    [d] = spdl.check("a " * 2_000_000)
+    assert d.code == "E005" and "tokens" in d.message
+
+
+def test_a_hard_linked_include_counts_as_outside(tmp_path):
+    """A hard link has no "real path" to check: its other names may be anywhere (a tarball can make one)."""
+    project, outside = _project(tmp_path)
+    os.link(outside / "secret.spd", project / "linked.spd")
+    assert _codes('include "linked.spd";\n', project) == ["E503"]
+    (project / "own.spd").write_text("operation a;\nrobot r { can a = 1 s; }\n")
+    os.link(project / "own.spd", project / "own_too.spd")  # both names inside: still refused, and said why
+    (project / "main.spd").write_text('include "own_too.spd";\n')
+    [d] = spdl.check(project / "main.spd")
+    assert d.code == "E503" and "hard links" in d.message
+
+
 def test_special_files_on_the_command_line(tmp_path):
     fifo = tmp_path / "pipe.spd"
     os.mkfifo(fifo)
