@@ -117,6 +117,7 @@ CODES: dict[str, str] = {
     "E502": "include cycle",
     "E503": "include outside the project",
     "E504": "not a regular source file",
+    "E505": "input file not found or unreadable",
     # warnings
     "W001": "unused declaration",
     "W002": "affix job not preceded by its components' moves",
@@ -126,6 +127,11 @@ CODES: dict[str, str] = {
     "W006": "bidirectional control character",
     "W008": "deadline out of reach",
 }
+
+
+#: Codes about a file named on the command line rather than about a source's text (``spdl check nosuch.spd``):
+#: no located example in examples/bad can show them
+INPUT_CODES = frozenset({"E505"})
 
 
 #: Codes of the solving commands (``spdl solve``/``verify``): about a model together

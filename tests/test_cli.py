@@ -139,7 +139,15 @@ def test_check_missing_file(capsys, tmp_path):
     missing = str(tmp_path / "nope.spd")
     code, out, err = run(capsys, "check", missing)
     assert code == 1
-    assert err.splitlines()[0] == f"error[E501]: file not found: {missing}"
+    assert err.splitlines()[0] == f"error[E505]: input file not found: {missing}"
+    assert err.splitlines()[1] == f"  = help: paths are relative to the current folder, {Path.cwd()}"
+
+
+def test_check_missing_file_suggests_a_close_name(capsys, tmp_path):
+    write(tmp_path, "truss.spd", "")
+    code, _, err = run(capsys, "check", str(tmp_path / "trus.spd"))
+    assert code == 1 and f"error[E505]: input file not found: {tmp_path / 'trus.spd'}" in err
+    assert f"= help: did you mean {tmp_path / 'truss.spd'}?" in err
 
 
 def test_check_directory_and_binary(capsys, tmp_path):
@@ -165,11 +173,11 @@ def test_check_json_several_files_one_flat_list(capsys, tmp_path):
     code, out, err = run(capsys, "check", "--format", "json", bad, str(EXAMPLE), warns, missing)
     assert code == 1 and err == ""
     data = json.loads(out)
-    assert [d["code"] for d in data] == ["E101", "W001", "E501"]
+    assert [d["code"] for d in data] == ["E101", "W001", "E505"]
     assert data[0] == {"code": "E101", "severity": "error", "message": "unknown operation `grasp`",
                        "file": bad, "line": 1, "column": 30, "end_line": 1, "end_column": 35,
                        "notes": [], "help": "declare it: `operation grasp;`"}
-    assert data[2]["message"] == f"file not found: {missing}" and data[2]["file"] is None
+    assert data[2]["message"] == f"input file not found: {missing}" and data[2]["file"] is None
 
 
 def test_check_json_clean_is_an_empty_list(capsys):

@@ -233,10 +233,10 @@ DIAGNOSTICS_DOC = ROOT / "docs" / "diagnostics.md"
 
 
 def test_diagnostics_doc_covers_every_code():
-    from spdl.diagnostics import CODES
+    from spdl.diagnostics import CODES, SOLVE_CODES
 
     text = DIAGNOSTICS_DOC.read_text(encoding="utf-8")
-    for code, title in CODES.items():
+    for code, title in {**CODES, **SOLVE_CODES}.items():
         assert f"### {code}\n\n**{title}**" in text, code
     for field in ("code", "severity", "message", "file", "line", "column", "end_line", "end_column", "notes", "help"):
         assert f"`{field}`" in text, field

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import shutil
 import stat
@@ -18,7 +19,7 @@ from typing import TextIO
 
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.execution import MAX_EPISODES as _MAX_EPISODES
-from spdl.lang.sources import read_source_file, read_source_stream
+from spdl.lang.sources import SourceError, read_source_file, read_source_stream
 
 STDIN = "-"
 STDIN_NAME = "<stdin>"
@@ -54,25 +55,63 @@ class Source:
     diagnostics: list[Diagnostic] = field(default_factory=list)
 
 
+#: a file named on the command line that cannot be read (E501 is an ``include``'s)
+INPUT_CODE = "E505"
+
+
 def read_source(arg: str) -> Source:
-    """Read a path, or stdin for ``-``; a failure becomes an E501 diagnostic."""
+    """Read a path, or stdin for ``-``; a failure becomes an E505 diagnostic (E504 for what is not a
+    regular file, E005 for one over the size limit)."""
     if arg == STDIN:
         if sys.stdin is None:
-            return Source(arg, STDIN_NAME, None, [Diagnostic("E501", f"cannot read {STDIN_NAME}: there is no standard input")])
+            return Source(arg, STDIN_NAME, None, [Diagnostic(INPUT_CODE, f"cannot read {STDIN_NAME}: "
+                                                                         "there is no standard input")])
         if hasattr(sys.stdin, "buffer"):  # at most the source size limit, like a file
             try:
                 return Source(arg, STDIN_NAME, read_source_stream(sys.stdin.buffer, STDIN_NAME))
-            except SpdlError as refused:
-                return Source(arg, STDIN_NAME, None, refused.diagnostics)
+            except SourceError as refused:
+                return Source(arg, STDIN_NAME, None, [_input_problem(refused, STDIN_NAME)])
         try:
             data = sys.stdin.read()
         except OSError as error:
-            return Source(arg, STDIN_NAME, None, [Diagnostic("E501", f"cannot read {STDIN_NAME}: {reason(error)}")])
+            return Source(arg, STDIN_NAME, None, [Diagnostic(INPUT_CODE, f"cannot read {STDIN_NAME}: {reason(error)}")])
         return _decode(arg, STDIN_NAME, data)
     try:  # regular files only (not /dev/zero, a FIFO), at most the source size limit
         return Source(arg, arg, read_source_file(arg))
+    except SourceError as refused:
+        return Source(arg, arg, None, [_input_problem(refused, arg)])
     except SpdlError as refused:
         return Source(arg, arg, None, refused.diagnostics)
+
+
+def _input_problem(refused: SourceError, name: str) -> Diagnostic:
+    """The reader's E501 (worded for an include) as E505 for the command line's input, with what to check."""
+    if refused.code != "E501":
+        return refused.diagnostics[0]
+    if refused.reason == "not found":
+        return Diagnostic(INPUT_CODE, f"input file not found: {name}", help=_missing_help(name))
+    if refused.reason == "permission denied":
+        return Diagnostic(INPUT_CODE, f"cannot read {name}: permission denied",
+                          help="check the file's permissions (ls -l), or run as a user who may read it")
+    return Diagnostic(INPUT_CODE, f"cannot read {name}: {refused.reason}",
+                      help=refused.help or ("save the file as UTF-8" if "UTF-8" in refused.reason else None))
+
+
+def _missing_help(name: str) -> str:
+    """Where a missing path was looked for, and a file of a close name in that folder if there is one."""
+    import difflib
+
+    folder = Path(name).parent
+    try:
+        if not folder.is_dir():
+            return f"the folder {folder} does not exist either (paths are relative to {Path.cwd()})"
+        names = [p.name for p, _ in zip(folder.iterdir(), range(10_000), strict=False) if p.suffix == ".spd"]
+    except OSError:
+        return f"paths are relative to the current folder, {Path.cwd()}"
+    close = difflib.get_close_matches(Path(name).name, names, n=1)
+    if close:
+        return f"did you mean {folder / close[0] if str(folder) != '.' else close[0]}?"
+    return f"paths are relative to the current folder, {Path.cwd()}"
 
 
 def _decode(arg: str, name: str, data: bytes | str) -> Source:
@@ -82,7 +121,7 @@ def _decode(arg: str, name: str, data: bytes | str) -> Source:
         return Source(arg, name, data.decode("utf-8-sig"))
     except UnicodeDecodeError as error:
         line = data[: error.start].count(b"\n") + 1
-        return Source(arg, name, None, [Diagnostic("E501", f"cannot read {name}: it is not UTF-8 text "
+        return Source(arg, name, None, [Diagnostic(INPUT_CODE, f"cannot read {name}: it is not UTF-8 text "
                                                            f"(invalid byte on line {line})")])
 
 
@@ -178,7 +217,7 @@ def read_json(args, arg: str, sources: dict[str, str], code: str, what: str, par
     source = read_source(arg)
     if source.text is None:
         text = source.diagnostics[0].message if source.diagnostics else "unknown error"
-        text = text.replace(f"file not found: {source.name}", "file not found").removeprefix(f"cannot read {source.name}: ")
+        text = text.replace(f"input file not found: {source.name}", "file not found").removeprefix(f"cannot read {source.name}: ")
         report(args, [Diagnostic(code, f"cannot read {what} {source.name}: {text}")], sources)
         raise Reported
     found = {**sources, source.name: source.text}
@@ -468,6 +507,19 @@ def num(value: float | None, digits: int = 6) -> str:
     if rounded == int(rounded) and abs(rounded) < 1e15:
         return str(int(rounded))
     return f"{rounded:.{digits}f}".rstrip("0").rstrip(".")
+
+
+def significant(value: float | None, digits: int = 4) -> str:
+    """A measured value for people: ``digits`` significant digits, the whole part never cut
+    (``136.494728681131`` -> ``136.5``, ``4170`` -> ``4170``, ``123456.7`` -> ``123457``, ``0.030612`` ->
+    ``0.03061``); ``-`` for none."""
+    if value is None:
+        return "-"
+    x = float(value)
+    if x == 0 or not math.isfinite(x):
+        return "0" if x == 0 else str(x)
+    decimals = max(0, digits - 1 - math.floor(math.log10(abs(x))))
+    return num(round(x, decimals), decimals)
 
 
 def rounding_text(rounding: float, tick: float | None, unit: str) -> str:

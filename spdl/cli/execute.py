@@ -26,6 +26,7 @@ from spdl.cli.common import (
     report,
     save_figure,
     seed_arg,
+    significant,
     workers_arg,
 )
 from spdl.diagnostics import SpdlError
@@ -53,6 +54,15 @@ def threshold_arg(text: str) -> str:
     except ValueError as failure:
         raise argparse.ArgumentTypeError(str(failure)) from None
     return text
+
+
+def interval_text(low: float, high: float) -> str:
+    """``[low, high]`` at 4 significant digits, or as many more (up to 8) as it takes to tell them apart."""
+    for digits in range(4, 9):
+        shown = significant(low, digits), significant(high, digits)
+        if shown[0] != shown[1] or low == high:
+            break
+    return f"[{shown[0]}, {shown[1]}]"
 
 
 def too_many(episodes: int, policies: int) -> None:
@@ -125,14 +135,14 @@ def cmd_execute(args) -> int:
         rows = []
         for s in summaries:
             ci = s["mean_ci"]
-            rows.append([s["policy"], f"{s['completed']}/{s['episodes']}", num(s["mean"], 1),
-                         "-" if ci is None else f"[{num(ci[0], 1)}, {num(ci[1], 1)}]", num(s["std"], 1),
-                         num(s["p50"], 1), num(s["p90"], 1), num(s["p99"], 1), num(s["replans_per_episode"], 2),
-                         num(s["planning_seconds"], 2)])
-        title = (f"makespan ({unit}) over {args.episodes} episodes of {model.name or args.file}, seed {args.seed}, "
+            rows.append([s["policy"], f"{s['completed']}/{s['episodes']}", significant(s["mean"]),
+                         "-" if ci is None else interval_text(ci[0], ci[1]), significant(s["std"], 3),
+                         significant(s["p50"]), significant(s["p90"]), significant(s["p99"]),
+                         num(s["replans_per_episode"], 2), num(s["planning_seconds"], 2)])
+        title = (f"makespan [{unit}] over {args.episodes} episodes of {model.name or args.file}, seed {args.seed}, "
                  f"plans on {args.duration}")
         print_table(args, title, ("policy", "done", "mean", "95% CI", "std", "p50", "p90", "p99", "replans/ep",
-                                  "planning s"), rows, justify=("left",) + ("right",) * 9)
+                                  "planning [s]"), rows, justify=("left",) + ("right",) * 9)
         for r in results:
             for i, seed, error, _ in r.errors[:5]:
                 print(f"{r.policy}: episode {i} (seed {seed}) failed: {error}")
@@ -171,7 +181,7 @@ def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str)
         style, width = styles[k % len(styles)]
         label = " = ".join(names) + f" (mean {a.mean():.1f}" + (", the same makespans)" if len(names) > 1 else ")")
         ax.step(a, np.arange(1, len(a) + 1) / len(a), where="post", label=label, linestyle=style, linewidth=width)
-    ax.set_xlabel(f"makespan ({unit})")
+    ax.set_xlabel(f"makespan [{unit}]")
     ax.set_ylabel("share of episodes ≤ makespan")
     ax.set_title(title)
     ax.grid(alpha=0.3)

@@ -18,6 +18,7 @@ from spdl.cli.common import (
     report,
     seconds_arg,
     seed_arg,
+    significant,
     workers_arg,
 )
 from spdl.cli.execute import ray_arg, too_many
@@ -75,11 +76,11 @@ def cmd_simulate(args) -> int:
     rows = []
     for s in results:
         d = s.summary()
-        row = [s.policy, str(len(s.makespans))] + [num(d[k], 2) for k in ("mean", "std", "min", "p5", "p50", "p95", "max")]
+        row = [s.policy, str(len(s.makespans))] + [significant(d[k]) for k in ("mean", "std", "min", "p5", "p50", "p95", "max")]
         if s.failures:
             row[1] += f" ({s.failures} stuck)"
         rows.append(row)
-    title = f"makespan ({unit}) over {args.episodes} episodes of {model.name or args.file}, seed {args.seed}, query {args.query}"
+    title = f"makespan [{unit}] over {args.episodes} episodes of {model.name or args.file}, seed {args.seed}, query {args.query}"
     print_table(args, title, ("policy", "episodes", "mean", "std", "min", "p5", "p50", "p95", "max"), rows,
                 justify=("left",) + ("right",) * 8)
     for s in results:

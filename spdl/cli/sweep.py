@@ -16,7 +16,6 @@ from spdl.cli.common import (
     duration_arg,
     episodes_arg,
     message,
-    num,
     print_json,
     print_table,
     read_source,
@@ -25,6 +24,7 @@ from spdl.cli.common import (
     save_figure,
     seconds_arg,
     seed_arg,
+    significant,
     workers_arg,
 )
 
@@ -70,31 +70,36 @@ def cmd_sweep(args) -> int:
         sources.update({override_file(n): override_source(n, v) for n, v in broken.params.items()})
         message(f"point {', '.join(f'{n}={v}' for n, v in broken.params.items())}:")
         report(args, broken.diagnostics, sources)
+    units = next((p.units for p in results if p.units), None) or {"time": "s", "energy": "J"}
+    measured = [f"makespan [{units['time']}]", f"travel [{units['time']}]", f"energy [{units['energy']}]"]
     if args.format == "json":
         print_json({"file": args.file, "method": None if args.execute else args.method, "execute": args.execute,
+                    "units": {"makespan": units["time"], "travel": units["time"], "energy": units["energy"]},
                     "points": [{**p.to_dict(), "pareto": f} for p, f in zip(results, front, strict=True)]})
-    elif args.format == "csv":
+    elif args.format == "csv":  # 6 significant digits: enough to compare points, none of a float's noise
         out = io.StringIO()
         writer = csv.writer(out, lineterminator="\n")
-        writer.writerow([*names, "makespan", "travel", "energy", "robots", "status", "pareto"])
+        writer.writerow([*names, *measured, "robots", "status", "pareto"])
         for p, f in zip(results, front, strict=True):
-            writer.writerow([*(p.params[n] for n in names), p.makespan, p.travel, p.energy, p.robots,
-                             p.status, int(f)])
+            writer.writerow([*(p.params[n] for n in names),
+                             *("" if v is None else significant(v, 6) for v in (p.makespan, p.travel, p.energy)),
+                             p.robots, p.status, int(f)])
         sys.stdout.write(out.getvalue())
     else:
-        rows = [[*(p.params[n] for n in names), num(p.makespan, 2), num(p.travel, 2), num(p.energy, 2),
+        rows = [[*(p.params[n] for n in names), significant(p.makespan), significant(p.travel), significant(p.energy),
                  str(p.robots if p.robots is not None else "-"), (p.status or "") + (f": {p.error}" if p.error else ""),
                  "*" if f else ""] for p, f in zip(results, front, strict=True)]
         what = f"mean makespan under {args.execute} ({args.episodes} episodes)" if args.execute else f"{args.method}"
         print_table(args, f"{len(results)} design points of {args.file}: {what}",
-                    (*names, "makespan", "travel", "energy", "robots", "status", "pareto"), rows)
+                    (*names, *measured, "robots", "status", "pareto"), rows,
+                    justify=("left",) * len(names) + ("right",) * 4)
     if args.plot:
-        plot_pareto(args.plot, results, front, names)
+        plot_pareto(args.plot, results, front, names, units)
         message(f"wrote {args.plot}")
     return EXIT_OK if all(p.makespan is not None for p in results) else EXIT_ERRORS
 
 
-def plot_pareto(path: str, results, front, names) -> None:
+def plot_pareto(path: str, results, front, names, units: dict[str, str]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -109,8 +114,8 @@ def plot_pareto(path: str, results, front, names) -> None:
         ax.scatter([p.makespan], [y], color="tab:red" if f else "tab:gray", zorder=3)
         ax.annotate(", ".join(f"{n}={p.params[n]}" for n in names), (p.makespan, y), fontsize=7,
                     xytext=(3, 3), textcoords="offset points")
-    ax.set_xlabel("makespan")
-    ax.set_ylabel("energy" if use_energy else "robots")
+    ax.set_xlabel(f"makespan [{units['time']}]")
+    ax.set_ylabel(f"energy [{units['energy']}]" if use_energy else "robots")
     ax.set_title("design points (red: Pareto front)")
     ax.grid(alpha=0.3)
     fig.tight_layout()

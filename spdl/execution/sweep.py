@@ -122,6 +122,8 @@ class Point:
     ci: list[float] | None = None
     diagnostics: list[Diagnostic] = field(default_factory=list)
     error: str | None = None
+    #: the model's units of ``makespan`` and ``travel`` (time) and ``energy``, as the user wrote them
+    units: dict[str, str] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"params": self.params, "makespan": self.makespan, "travel": self.travel,
@@ -174,6 +176,7 @@ def make_worker(spec: SweepSpec):
             point.error = point.diagnostics[0].message if point.diagnostics else "the model has errors"
             return point
         model = compilation.model
+        point.units = {"time": model.units.time, "energy": model.units.energy}
         point.robots = sum(1 for r in model.robots if model.state.robots.get(r.name) is None
                            or model.state.robots[r.name].available)
         try:

@@ -57,7 +57,7 @@ def test_simulate_table(capsys):
     assert code == 0, err
     header = out.splitlines()[1].split()
     assert header == ["policy", "episodes", "mean", "std", "min", "p5", "p50", "p95", "max"]
-    assert out.splitlines()[0].startswith("makespan (step) over 3 episodes of paper_rl")
+    assert out.splitlines()[0].startswith("makespan [step] over 3 episodes of paper_rl")
 
 
 def test_simulate_cpsat_replay(capsys):

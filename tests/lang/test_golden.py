@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 import spdl
-from spdl.diagnostics import CODES
+from spdl.diagnostics import CODES, INPUT_CODES
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD = ROOT / "examples" / "bad"
@@ -76,7 +76,7 @@ def test_case_produces_its_code(path: Path):
 
 def test_every_code_has_a_case():
     covered = {_code(p) for p in CASES}
-    missing = sorted(set(CODES) - covered)
+    missing = sorted(set(CODES) - covered - INPUT_CODES)  # E505 (a missing input) is tested in tests/cli
     assert not missing, f"codes without an examples/bad case: {missing}"
 
 
