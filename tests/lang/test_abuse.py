@@ -415,3 +415,46 @@ def test_random_value_growth_is_bounded(steps):
     diagnostics = spdl.check("\n".join(chain))
     assert time.process_time() - start < SECONDS
     assert all(d.code in CODES for d in diagnostics)
+
+
+# ---------------------------------------------------------------- the commands' bad values (issue 20)
+EXAMPLE = ROOT / "examples" / "block_and_post.spd"
+_HUGE = "1" * 5000
+#: (case, command after `python -m spdl`, files to write {name: text}, exit code, words the message must hold)
+COMMANDS = [
+    ("seed above 2^31-1", ["solve", EXAMPLE, "--seed", "2147483648"], {}, 2, "--seed: the seed must be from 0"),
+    ("negative seed, random", ["solve", EXAMPLE, "--method", "random", "--seed", "-1"], {}, 2, "--seed"),
+    ("negative seed, simulate", ["simulate", EXAMPLE, "--seed", "-1"], {}, 2, "--seed"),
+    ("negative seed, execute", ["execute", EXAMPLE, "-p", "ect", "--seed", "-1"], {}, 2, "--seed"),
+    ("snapshot time 1e16", ["solve", EXAMPLE, "--method", "ect", "--state", "s.json"], {"s.json": '{"time": 1e16}'},
+     1, "time: 1e16 is too large"),
+    ("robot at 1e20", ["solve", EXAMPLE, "--state", "s.json"], {"s.json": '{"robots": {"gripper": {"at": [1e20, 0]}}}'},
+     1, "robots.gripper.at[0]: 1e20"),
+    ("until 1e300", ["mdp", EXAMPLE, "--state", "s.json"],
+     {"s.json": '{"in_progress": [{"job": "move_block", "robots": ["gripper"], "until": 1e300}]}'}, 1,
+     "in_progress[0].until: 1e300"),
+    ("5,000 digits in --state", ["solve", EXAMPLE, "--method", "greedy", "--state", "s.json"],
+     {"s.json": '{"time": ' + _HUGE + "}"}, 1, "time: 1111"),
+    ("5,000 digits to verify", ["verify", EXAMPLE, "s.json"],
+     {"s.json": '{"status": "x", "makespan": ' + _HUGE + ', "jobs": []}'}, 1, "makespan: 1111"),
+    ("a trillion episodes, simulate", ["simulate", EXAMPLE, "-n", "1000000000000"], {}, 2, "-n/--episodes: at most"),
+    ("a trillion episodes, execute", ["execute", EXAMPLE, "-n", "1000000000000", "-p", "ect"], {}, 2,
+     "-n/--episodes: at most 1,000,000 episodes"),
+    ("a million workers", ["execute", EXAMPLE, "-j", "1000000", "-p", "ect"], {}, 2, "-j/--workers: at most 256"),
+    ("a billion design points", ["sweep", EXAMPLE, "-D", "N=1..1000000000"], {}, 2, "the range `1..1000000000`"),
+    ("--ray auto without a cluster", ["execute", EXAMPLE, "-n", "2", "-p", "ect", "--ray", "auto"], {}, 1, "Ray"),
+    ("a missing input", ["check", "nosuch.spd"], {}, 1, "error[E505]: input file not found: nosuch.spd"),
+]
+
+
+@pytest.mark.parametrize("case, argv, files, code, words", COMMANDS, ids=[c[0] for c in COMMANDS])
+def test_bad_values_given_to_the_commands(tmp_path, case, argv, files, code, words):
+    """Each is refused with its place (the flag, the JSON path, the file) and exit 1 or 2, never 3, in seconds
+    under 1 GiB; the seconds include starting Python and importing the solver, which the front end's cases do not."""
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    proc, seconds = _run(["-m", "spdl", *map(str, argv)], tmp_path)
+    assert proc.returncode == code, (proc.returncode, proc.stderr[-2000:])
+    assert "Traceback" not in proc.stderr and "internal error" not in proc.stderr, proc.stderr[-2000:]
+    assert words in proc.stderr, proc.stderr[-2000:]
+    assert seconds < SECONDS + 5, seconds  # wall time with start-up: 1.2-1.7 s each on the shared 2-core machine
