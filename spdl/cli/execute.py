@@ -46,6 +46,19 @@ def policies_arg(values: list[str] | None) -> list[str]:
     return names
 
 
+#: the largest planning budget (deterministic seconds): the initial plan's routes search runs a fixed number of
+#: steps per second of it, so a budget of 1e300 would never end even on a model solved at once
+MAX_BUDGET = 86_400.0
+
+
+def budget_arg(text: str) -> float:
+    """A planning budget: positive seconds, at most a day (:data:`MAX_BUDGET`)."""
+    value = positive_arg(text)
+    if value > MAX_BUDGET:
+        raise argparse.ArgumentTypeError(f"a planning budget is at most {MAX_BUDGET:,.0f} s (a day), not `{text[:40]}`")
+    return value
+
+
 def threshold_arg(text: str) -> str:
     from spdl.execution.execute import parse_threshold
 
@@ -209,9 +222,9 @@ def add_commands(command) -> None:
     p.add_argument("--threshold", type=threshold_arg, default="10%", metavar="T",
                    help="a deviation: a job ending more than T earlier or later than planned; a share of its planned "
                         "duration (10%%, default) or a time in the model's unit")
-    p.add_argument("--replan-time", type=positive_arg, default=0.5, metavar="S",
+    p.add_argument("--replan-time", type=budget_arg, default=0.5, metavar="S",
                    help="CP-SAT budget per replan, in deterministic seconds (about seconds of one core; default 0.5)")
-    p.add_argument("--plan-time", type=positive_arg, default=5.0, metavar="S",
+    p.add_argument("--plan-time", type=budget_arg, default=5.0, metavar="S",
                    help="budget for the initial plan, in deterministic seconds: CP-SAT's, and 400 steps of the "
                         "routes search per second before it (default 5)")
     p.add_argument("--max-replans", type=count_arg, default=1000, metavar="N", help="replans per episode at most")

@@ -12,7 +12,6 @@ from spdl.cli.common import (
     UsageError,
     episodes_arg,
     load_model,
-    num,
     print_json,
     print_table,
     report,
@@ -87,7 +86,7 @@ def cmd_simulate(args) -> int:
         for why in getattr(s, "reasons", None) or []:
             print(f"{s.policy}: stuck: {why}")
         if s.optimal is not None:
-            print(f"cpsat: {s.optimal} of {s.solves} solves proven optimal (time limit {num(args.time_limit)} s each)")
+            print(f"cpsat: {s.optimal} of {s.solves} solves proven optimal (time limit {args.time_limit:g} s each)")
     return EXIT_OK if not any(s.failures for s in results) else EXIT_ERRORS
 
 

@@ -22,11 +22,11 @@ from spdl.cli.common import (
     refuse_replacing_inputs,
     report,
     save_figure,
-    seconds_arg,
     seed_arg,
     significant,
     workers_arg,
 )
+from spdl.cli.execute import budget_arg
 
 
 def cmd_sweep(args) -> int:
@@ -136,8 +136,8 @@ def add_commands(command) -> None:
     p.add_argument("--method", default="cpsat", metavar="NAME", help="solve method per point (default cpsat)")
     p.add_argument("--execute", metavar="POLICY", help="execute each point under this policy instead of solving")
     p.add_argument("-n", "--episodes", type=episodes_arg, default=20, metavar="N", help="episodes per point with --execute")
-    p.add_argument("--time-limit", type=seconds_arg, default=5.0, metavar="S", help="seconds per solve (default 5)")
-    p.add_argument("--replan-time", type=seconds_arg, default=0.5, metavar="S", help="with --execute replan")
+    p.add_argument("--time-limit", type=budget_arg, default=5.0, metavar="S", help="seconds per solve (default 5)")
+    p.add_argument("--replan-time", type=budget_arg, default=0.5, metavar="S", help="with --execute replan")
     p.add_argument("--duration", type=duration_arg, default="mean", metavar="STAT", help="mean (default) or pNN")
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S",
                    help="the seed of each point's solve, and of its episodes with --execute (default 0)")

@@ -86,6 +86,17 @@ def test_too_many_design_points_are_refused(capsys):
     assert code == 2 and "40,000 design points, more than the 10,000" in err
 
 
+@pytest.mark.parametrize("argv, flag", [
+    (("execute", EXAMPLE, "-p", "replay", "--plan-time", "1e300"), "--plan-time"),
+    (("execute", EXAMPLE, "-p", "replan", "--replan-time", "86401"), "--replan-time"),
+    (("sweep", EXAMPLE, "-D", "x=1", "--execute", "replay", "--time-limit", "1e300"), "--time-limit"),
+])
+def test_planning_budgets_are_at_most_a_day(capsys, argv, flag):
+    """The initial plan runs 400 routes steps per second of budget: 1e300 s would never end."""
+    code, _, err = run(capsys, *argv)
+    assert code == 2 and f"argument {flag}: a planning budget is at most 86,400 s (a day)" in err
+
+
 # ------------------------------------------------------------------ documents
 @pytest.mark.parametrize("snapshot, where", [
     ('{"time": 1e16}', "time: 1e16 is too large"),
