@@ -6,7 +6,8 @@ Every fenced block in README.md and docs/ that claims to run is run or checked h
   ``python fragment`` is an outline of calls, not a script, and is only compiled);
 * every ``spdl ...`` line of a ``sh`` block parses with the command line's own parser, so a flag the CLI does
   not have (or no longer has) fails here, and the example files it names exist;
-* a ``spd`` block under a ``### CODE`` heading of docs/diagnostics.md gives that code;
+* a ``spd`` block under a ``### CODE`` heading of docs/diagnostics.md gives that code (the solving commands'
+  codes, E6xx-E8xx, are run through the commands by tests/cli/test_diagnostics_doc.py);
 * every other ``spd`` block parses without a syntax error (blocks of the language guide may be fragments whose
   names are declared elsewhere, but never text the parser refuses).
 
@@ -119,8 +120,11 @@ def test_shell_blocks_use_real_flags(block: Block):
                 assert (cwd / word).exists(), f"{block.id}: `spdl {shlex.join(argv)}` names {word}, which is missing"
 
 
-DIAGNOSTIC_EXAMPLES = [b for b in of("spd") if b.section_code]
-OTHER_SPD = [b for b in of("spd") if not b.section_code]
+#: codes a command reports after the front end (solving, snapshots, schedules): their examples are run through the
+#: commands by tests/cli/test_diagnostics_doc.py; here they are only parsed
+COMMAND_CODES = ("E6", "E7", "E8")
+DIAGNOSTIC_EXAMPLES = [b for b in of("spd") if b.section_code and not b.section_code.startswith(COMMAND_CODES)]
+OTHER_SPD = [b for b in of("spd") if b not in DIAGNOSTIC_EXAMPLES]
 
 
 @pytest.mark.parametrize("block", DIAGNOSTIC_EXAMPLES, ids=_ids(DIAGNOSTIC_EXAMPLES))
