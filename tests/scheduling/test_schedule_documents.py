@@ -50,8 +50,10 @@ def schedule(**fields) -> str:
 @pytest.mark.parametrize("text, note", [
     (schedule(makespan="NaN"), "makespan: Input should be a finite number (found NaN)"),
     (schedule(makespan="Inf"), "makespan: Input should be a finite number (found Infinity)"),
-    ('{"status": "optimal", "makespan": 1e309}', "makespan: Input should be a finite number (found 1e309)"),
-    ('{"status": "optimal", "makespan": -1e309}', "makespan: Input should be a finite number (found -1e309)"),
+    ('{"status": "optimal", "makespan": 1e309}', "makespan: 1e309 is too large: a number in a schedule is from -2^53"),
+    ('{"status": "optimal", "makespan": -1e309}', "makespan: -1e309 is too large"),
+    ('{"status": "optimal", "objective": 1e300}', "objective: 1e300 is too large"),
+    ('{"status": "optimal", "makespan": ' + "7" * 5000 + "}", "makespan: 7777777777777777777777777777777777777... is too large"),
     (schedule(makespan=-3), "makespan: Input should be greater than or equal to 0 (found -3)"),
     (schedule(objective="NaN"), "objective: Input should be a finite number (found NaN)"),
     (schedule(lower_bound="Inf"), "lower_bound: Input should be a finite number (found Infinity)"),
