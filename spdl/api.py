@@ -19,7 +19,7 @@ from spdl.lang.checks import check_model
 from spdl.lang.expand import Expanded, expand
 from spdl.lang.lower import lower
 from spdl.lang.parser import gc_paused
-from spdl.lang.sources import decode_source, read_source_file
+from spdl.lang.sources import SourceError, decode_source, input_problem, read_source_file
 
 if TYPE_CHECKING:
     from spdl.backends.cpsat import Progress
@@ -72,7 +72,11 @@ def _dedupe(diagnostics: list[Diagnostic]) -> list[Diagnostic]:
 
 
 def _read_path(path: str | os.PathLike[str], max_bytes: int | None = None) -> tuple[str, str]:
-    return read_source_file(path, max_bytes), str(path)  # regular files only, size-capped; raises SpdlError
+    """A file the user named: regular files only, size-capped; SpdlError (E505 when it cannot be read)."""
+    try:
+        return read_source_file(path, max_bytes), str(path)
+    except SourceError as refused:
+        raise SpdlError([input_problem(refused, str(path))]) from None
 
 
 def loads(text: str | bytes, filename: str = "<input>", *, include_path: Sequence[str | os.PathLike[str]] | None = None,

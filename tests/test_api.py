@@ -15,12 +15,13 @@ def test_loads_raises_with_every_diagnostic():
 def test_load_missing_file():
     with pytest.raises(spdl.SpdlError) as info:
         spdl.load("does/not/exist.spd")
-    assert info.value.diagnostics[0].code == "E501"
+    assert info.value.diagnostics[0].code == "E505"  # a file the user named (E501 is an include's)
+    assert info.value.diagnostics[0].message == "input file not found: does/not/exist.spd"
 
 
 def test_check_never_raises_and_accepts_paths(root):
     assert spdl.check(Path(root / "examples" / "block_and_post.spd")) == []
-    assert spdl.check(Path("nope.spd"))[0].code == "E501"
+    assert spdl.check(Path("nope.spd"))[0].code == "E505"
     assert spdl.check("job {")[0].code == "E001"
 
 
@@ -125,3 +126,10 @@ def test_import_spdl_stays_light():
     code = "import spdl, sys; print(sorted(m for m in ('ortools', 'gymnasium', 'scipy') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120).stdout
     assert out.strip() == "[]"
+
+
+def test_a_seed_out_of_range_is_an_argument_error():
+    model = spdl.load("examples/block_and_post.spd")
+    for seed in (-1, 2**31):
+        with pytest.raises(spdl.ArgumentError, match="seed"):
+            spdl.solve(model, seed=seed)

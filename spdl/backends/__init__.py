@@ -24,8 +24,8 @@ built-in targets.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 import importlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from importlib import metadata
 from typing import Any

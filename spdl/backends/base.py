@@ -27,6 +27,9 @@ from spdl import ir
 from spdl.diagnostics import Diagnostic
 from spdl.distributions import check_statistic
 
+#: the largest random seed anything takes: CP-SAT and numpy both accept 0..2^31-1 (the CLI's seed type too)
+MAX_SEED = 2**31 - 1
+
 ENTRY_POINT_GROUP = "spdl.backends"
 
 #: targets the project plans but this version does not ship (said when one is asked for)
@@ -122,7 +125,7 @@ class SolveOptions(ScheduleOptions):
 
     time_limit: float = Field(10.0, gt=0, allow_inf_nan=False, description="seconds the method may take in all")
     workers: int = Field(2, ge=1, description="parallel search workers")
-    seed: int = Field(0, description="the random seed")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="the random seed (0 to 2^31-1)")
     #: called as ``on_solution(seconds, value)`` for each improving solution
     on_solution: Callable[[float, float], None] | None = Field(None, exclude=True,
                                                                description="called for each improving solution")

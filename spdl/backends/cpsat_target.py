@@ -21,6 +21,7 @@ from pydantic import Field
 
 from spdl import ir
 from spdl.backends.base import (
+    MAX_SEED,
     BackendError,
     BaseBackend,
     OptionError,
@@ -36,7 +37,7 @@ class CpsatOptions(ScheduleOptions):
     warm_start: bool = Field(True, description="hint the model with a dispatcher's schedule (default true)")
     improve_seconds: float = Field(0.0, ge=0, allow_inf_nan=False,
                                    description="seconds of local search on the warm start (default 0 when compiling)")
-    seed: int = Field(0, description="the random seed of the local search (default 0)")
+    seed: int = Field(0, ge=0, le=MAX_SEED, description="the random seed of the local search (default 0)")
 
 
 class CpsatBackend(BaseBackend):

@@ -20,7 +20,6 @@ from spdl.diagnostics import Diagnostic
 from spdl.mdp import MAX_STATES
 
 
-
 class MdpTargetOptions(BackendOptions):
     """The mdp target's options (``-O key=value``); those of :class:`spdl.mdp.build.MdpOptions` plus ``force``."""
 

@@ -19,7 +19,7 @@ from typing import TextIO
 
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.execution import MAX_EPISODES as _MAX_EPISODES
-from spdl.lang.sources import SourceError, read_source_file, read_source_stream
+from spdl.lang.sources import INPUT_CODE, SourceError, input_problem, read_source_file, read_source_stream
 
 STDIN = "-"
 STDIN_NAME = "<stdin>"
@@ -55,8 +55,6 @@ class Source:
     diagnostics: list[Diagnostic] = field(default_factory=list)
 
 
-#: a file named on the command line that cannot be read (E501 is an ``include``'s)
-INPUT_CODE = "E505"
 
 
 def read_source(arg: str) -> Source:
@@ -70,7 +68,7 @@ def read_source(arg: str) -> Source:
             try:
                 return Source(arg, STDIN_NAME, read_source_stream(sys.stdin.buffer, STDIN_NAME))
             except SourceError as refused:
-                return Source(arg, STDIN_NAME, None, [_input_problem(refused, STDIN_NAME)])
+                return Source(arg, STDIN_NAME, None, [input_problem(refused, STDIN_NAME)])
         try:
             data = sys.stdin.read()
         except OSError as error:
@@ -79,39 +77,9 @@ def read_source(arg: str) -> Source:
     try:  # regular files only (not /dev/zero, a FIFO), at most the source size limit
         return Source(arg, arg, read_source_file(arg))
     except SourceError as refused:
-        return Source(arg, arg, None, [_input_problem(refused, arg)])
+        return Source(arg, arg, None, [input_problem(refused, arg)])
     except SpdlError as refused:
         return Source(arg, arg, None, refused.diagnostics)
-
-
-def _input_problem(refused: SourceError, name: str) -> Diagnostic:
-    """The reader's E501 (worded for an include) as E505 for the command line's input, with what to check."""
-    if refused.code != "E501":
-        return refused.diagnostics[0]
-    if refused.reason == "not found":
-        return Diagnostic(INPUT_CODE, f"input file not found: {name}", help=_missing_help(name))
-    if refused.reason == "permission denied":
-        return Diagnostic(INPUT_CODE, f"cannot read {name}: permission denied",
-                          help="check the file's permissions (ls -l), or run as a user who may read it")
-    return Diagnostic(INPUT_CODE, f"cannot read {name}: {refused.reason}",
-                      help=refused.help or ("save the file as UTF-8" if "UTF-8" in refused.reason else None))
-
-
-def _missing_help(name: str) -> str:
-    """Where a missing path was looked for, and a file of a close name in that folder if there is one."""
-    import difflib
-
-    folder = Path(name).parent
-    try:
-        if not folder.is_dir():
-            return f"the folder {folder} does not exist either (paths are relative to {Path.cwd()})"
-        names = [p.name for p, _ in zip(folder.iterdir(), range(10_000), strict=False) if p.suffix == ".spd"]
-    except OSError:
-        return f"paths are relative to the current folder, {Path.cwd()}"
-    close = difflib.get_close_matches(Path(name).name, names, n=1)
-    if close:
-        return f"did you mean {folder / close[0] if str(folder) != '.' else close[0]}?"
-    return f"paths are relative to the current folder, {Path.cwd()}"
 
 
 def _decode(arg: str, name: str, data: bytes | str) -> Source:
@@ -657,6 +625,7 @@ MAX_WORKERS = 256
 workers_arg = count_upto(MAX_WORKERS, "worker processes", "for more machines use --ray ADDRESS")
 
 #: the largest seed: CP-SAT's ``random_seed`` is a 32-bit signed integer, and numpy takes no negative seed
+#: the seed range of every command (spdl.backends.base.MAX_SEED, repeated so the parser stays light)
 MAX_SEED = 2**31 - 1
 
 

@@ -14,8 +14,10 @@ or by the ``limit`` argument. It bounds a whole model: the includes share it.
 
 from __future__ import annotations
 
+import difflib
 import os
 import stat
+from pathlib import Path
 from typing import BinaryIO
 
 from spdl.diagnostics import Diagnostic, Span, SpdlError
@@ -24,6 +26,10 @@ from spdl.diagnostics import Diagnostic, Span, SpdlError
 DEFAULT_MAX_SOURCE_BYTES = 16 * 2**20
 #: the environment variable that overrides :data:`DEFAULT_MAX_SOURCE_BYTES`
 LIMIT_VARIABLE = "SPDL_MAX_SOURCE_BYTES"
+
+
+#: a file the user named that cannot be read (E501 is an ``include``'s)
+INPUT_CODE = "E505"
 
 
 class SourceError(SpdlError):
@@ -183,3 +189,32 @@ __all__ = [
     "read_source_file",
     "read_source_stream",
 ]
+
+
+def input_problem(refused: SourceError, name: str) -> Diagnostic:
+    """The reader's E501 (worded for an include) as E505 for a file the user named (on the command line, or to
+    :func:`spdl.load`/:func:`spdl.check`), with what to check."""
+    if refused.code != "E501":
+        return refused.diagnostics[0]
+    if refused.reason == "not found":
+        return Diagnostic(INPUT_CODE, f"input file not found: {name}", help=missing_help(name))
+    if refused.reason == "permission denied":
+        return Diagnostic(INPUT_CODE, f"cannot read {name}: permission denied",
+                          help="check the file's permissions (ls -l), or run as a user who may read it")
+    return Diagnostic(INPUT_CODE, f"cannot read {name}: {refused.reason}",
+                      help=refused.help or ("save the file as UTF-8" if "UTF-8" in refused.reason else None))
+
+
+def missing_help(name: str) -> str:
+    """Where a missing path was looked for, and a file of a close name in that folder if there is one."""
+    folder = Path(name).parent
+    try:
+        if not folder.is_dir():
+            return f"the folder {folder} does not exist either (paths are relative to {Path.cwd()})"
+        names = [p.name for p, _ in zip(folder.iterdir(), range(10_000), strict=False) if p.suffix == ".spd"]
+    except OSError:
+        return f"paths are relative to the current folder, {Path.cwd()}"
+    close = difflib.get_close_matches(Path(name).name, names, n=1)
+    if close:
+        return f"did you mean {folder / close[0] if str(folder) != '.' else close[0]}?"
+    return f"paths are relative to the current folder, {Path.cwd()}"
