@@ -62,7 +62,6 @@ def test_cpsat_is_built_in_after_json():
     assert isinstance(backend, CpsatBackend)
     assert isinstance(backend, backends.Backend)
     assert backend.suffixes == (".pb", ".pbtxt")
-    assert "cpsat" not in backends.PLANNED
 
 
 def test_cpsat_target_compiles_and_writes(model, tmp_path):
@@ -98,24 +97,10 @@ def test_cpsat_target_options(model):
     assert backend.summary(compiled)["objective"] == ["travel", "makespan"]
 
 
-def test_planned_targets_are_not_registered():
-    for name in backends.PLANNED:
-        assert name not in backends.available()
-        with pytest.raises(backends.UnknownBackendError) as info:
-            backends.get(name)
-        message = str(info.value)
-        assert f"target `{name}`" in message
-        assert "is not available in this version of spdl" in message
-        assert spdl.__version__ in message
-        assert "available targets: json" in message
-        assert info.value.planned
-
-
 def test_unknown_target_suggests_a_close_name():
     with pytest.raises(backends.UnknownBackendError) as info:
         backends.get("jsno")
     assert "unknown target `jsno`; did you mean `json`?" in str(info.value)
-    assert not info.value.planned
     assert isinstance(info.value, LookupError)
 
 

@@ -306,17 +306,6 @@ def test_compile_warnings_are_shown_and_compiled(capsys, tmp_path):
     assert "warning[W001]" in err
 
 
-def test_compile_planned_target_is_not_available(capsys, monkeypatch):
-    from spdl import backends
-
-    monkeypatch.setitem(backends.PLANNED, "quantum", "quantum annealers")
-    code, out, err = run(capsys, "compile", str(EXAMPLE), "--target", "quantum")
-    assert code == 2 and out == ""
-    assert "error: target `quantum` (quantum annealers)" in err
-    assert "is not available in this version of spdl" in err
-    assert "available targets: json, cpsat" in err
-
-
 def test_compile_unknown_target(capsys, tmp_path):
     # the target is checked before the model: a bad file does not hide the usage error
     code, _, err = run(capsys, "compile", write(tmp_path, "bad.spd", BAD), "--target", "jsno")

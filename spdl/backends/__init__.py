@@ -35,7 +35,6 @@ from pydantic import BaseModel
 from spdl import ir
 from spdl.backends.base import (
     ENTRY_POINT_GROUP,
-    PLANNED,
     Backend,
     BackendError,
     BackendOptions,
@@ -317,7 +316,6 @@ register_lazy("mdp", "spdl.backends.mdp_target:MdpBackend", target=True)
 
 __all__ = [
     "ENTRY_POINT_GROUP",
-    "PLANNED",
     "Backend",
     "BackendError",
     "BackendOptions",

@@ -32,10 +32,6 @@ MAX_SEED = 2**31 - 1
 
 ENTRY_POINT_GROUP = "spdl.backends"
 
-#: targets the project plans but this version does not ship (said when one is asked for)
-PLANNED: dict[str, str] = {
-}
-
 #: the criteria an objective may list
 OBJECTIVES = ("makespan", "weighted_completion", "travel")
 
@@ -56,17 +52,10 @@ class UnknownBackendError(LookupError):
         self.name = name
         self.kind = kind
         self.available = list(available)
-        self.planned = kind == "target" and name in PLANNED
-        from spdl import __version__
-
-        if self.planned:
-            head = (f"target `{name}` ({PLANNED[name]}) is not available in this version of spdl "
-                    f"({__version__})")
-        else:
-            head = f"unknown {kind} `{name}`"
-            close = difflib.get_close_matches(name, self.available, n=1)
-            if close:
-                head += f"; did you mean `{close[0]}`?"
+        head = f"unknown {kind} `{name}`"
+        close = difflib.get_close_matches(name, self.available, n=1)
+        if close:
+            head += f"; did you mean `{close[0]}`?"
         listed = ", ".join(self.available) if self.available else "none"
         super().__init__(f"{head}\navailable {kind}s: {listed}")
 
@@ -275,8 +264,6 @@ class BaseBackend:
     Options: ClassVar[type[BaseModel] | None] = None
     #: the options of :meth:`solve`, for backends that solve
     SolveOptions: ClassVar[type[BaseModel]] = SolveOptions
-    #: check ``-o`` against :attr:`suffixes` before compiling
-    strict_suffixes: ClassVar[bool] = False
 
     def parse_options(self, given: Any = None) -> Any:
         """``given`` as this backend's :attr:`Options` (``-O`` strings converted by type)."""
@@ -293,10 +280,8 @@ class BaseBackend:
         return []
 
     def check_output(self, path: str | os.PathLike[str]) -> None:
-        """Refuse, before compiling, a ``-o`` file whose suffix this backend does not write."""
-        if self.strict_suffixes and Path(path).suffix.lower() not in self.suffixes:
-            listed = " or ".join(f"`{s}`" for s in self.suffixes)
-            raise OptionError(f"the {self.name} target writes {listed} files, not `{suffix_of(path)}`")
+        """Refuse, before compiling, a ``-o`` file this backend cannot write (any file by default; the targets
+        that write binary formats check the suffix)."""
 
     def __repr__(self) -> str:
         return f"<spdl backend {self.name!r}>"

@@ -45,7 +45,6 @@ class CpsatBackend(BaseBackend):
     description = "a CP-SAT model (OR-Tools) of the scheduling problem: .pb binary or .pbtxt text"
     suffixes = (".pb", ".pbtxt")
     Options = CpsatOptions
-    strict_suffixes = True
     #: how ``spdl solve --method cpsat`` is described
     solve_description = "optimise with CP-SAT (optimal, or the best schedule with its lower bound and gap)"
 

@@ -44,7 +44,6 @@ class GymBackend(BaseBackend):
     description = "a Gymnasium environment (spdl/Assembly-v0): checks the model compiles and describes its spaces"
     suffixes = (".json", ".txt")
     Options = GymOptions
-    strict_suffixes = True
 
     def compile(self, model: ir.Model, options: Any = None):
         from spdl.backends.base import BackendError, OptionError

@@ -41,7 +41,6 @@ class MdpBackend(BaseBackend):
     description = "the explicit MDP (minimum expected makespan): Storm .drn, PRISM explicit .tra (+ .sta .lab .srew .trew), numpy .npz"
     suffixes = (".drn", ".tra", ".npz")
     Options = MdpTargetOptions
-    strict_suffixes = True
 
     def _settings(self, options: Any):
         from spdl.mdp.build import MdpOptions

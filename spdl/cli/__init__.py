@@ -13,8 +13,9 @@ errors of a ``compile``, ``solve`` or ``verify`` run with ``--format json``.
 
 One module per command group: :mod:`~spdl.cli.check` (check, fmt, schema, graph),
 :mod:`~spdl.cli.compile`, :mod:`~spdl.cli.solve` (solve, verify, import),
-:mod:`~spdl.cli.simulate`, :mod:`~spdl.cli.mdp`, :mod:`~spdl.cli.lsp`; what they
-share is in :mod:`~spdl.cli.common`. Targets and solve methods come from the
+:mod:`~spdl.cli.simulate`, :mod:`~spdl.cli.execute`, :mod:`~spdl.cli.sweep`, :mod:`~spdl.cli.mdp`,
+:mod:`~spdl.cli.lsp`; what they share is in :mod:`~spdl.cli.common`. The command modules are imported when the
+parser is built, not with this package (``spdl --version`` loads none of them). Targets and solve methods come from the
 backend registry (:mod:`spdl.backends`).
 """
 

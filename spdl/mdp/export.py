@@ -41,12 +41,6 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
-def drn_text(mdp: Mdp) -> str:
-    out = io.StringIO()
-    write_drn(mdp, out)
-    return out.getvalue()
-
-
 def write_drn(mdp: Mdp, destination: str | os.PathLike | IO[str]) -> None:
     """Storm's explicit DRN format (action rewards ``time``)."""
     if isinstance(destination, str | os.PathLike):

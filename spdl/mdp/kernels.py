@@ -143,10 +143,3 @@ class Kernel:
             new = tuple(x for _, x in combo)
             out.append((prob, DONE if all(x == FIN for x in new) else new))
         return out
-
-    def elapsed_range(self) -> int:
-        """How many elapsed values a component can show (for the size estimate)."""
-        total = 1
-        for c in self.components:
-            total *= len(c.pmf) + c.carry
-        return total

@@ -74,7 +74,7 @@ def read_document_source(source: str | os.PathLike[str], cls: type[T], code: str
                          text: str | None = None, max_bytes: int = MAX_BYTES
                          ) -> tuple[T | None, list[Diagnostic], dict[str, str]]:
     """:func:`read_document` plus ``{name: text}`` of what was read, for rendering a JSON
-    syntax error's source line (the triple ``spdl.cli._read_json_model`` returns)."""
+    syntax error's source line (what the command line's JSON readers render a syntax error with)."""
     name = STDIN_NAME if text is None and str(source) == STDIN else str(source)
     if text is None:
         text, reason = _read_text(str(source), max_bytes)

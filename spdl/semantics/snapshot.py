@@ -312,9 +312,3 @@ def apply_snapshot(model: ir.Model, snapshot: Snapshot) -> ir.Model:
     if problems:
         raise SpdlError(problems)
     return new
-
-
-def pending_jobs(model: ir.Model) -> list[ir.Job]:
-    """Jobs still to do: those not done in the model's state."""
-    done = set(model.state.jobs_done)
-    return [j for j in model.jobs if j.name not in done]
