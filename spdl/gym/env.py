@@ -32,7 +32,7 @@ def load_model(model: ir.Model | str | Path) -> ir.Model:
     """A model, a path to a ``.spd`` file, or ``.spd`` text."""
     if isinstance(model, ir.Model):
         return model
-    from spdl.api import load, loads
+    from spdl.lang.pipeline import load, loads
 
     if isinstance(model, Path):
         return load(model)
@@ -294,6 +294,21 @@ class AssemblyEnv(gym.Env):
                     robot.speed = original.speed if self.travel else None
             self._project = project
         return self._project
+
+    @property
+    def job_specs(self) -> list[JobSpec]:
+        """The jobs the simulator runs this episode (before the first reset: the model's own, when it has them)."""
+        return self.sim.jobs if self.sim.jobs else list(self._specs or [])
+
+    @property
+    def project_key(self) -> tuple:
+        """Which project this episode runs: ``("scenario", seed)`` for a sampled one, ``("model",)`` for the
+        model's own jobs, ``("project", id)`` for one given to :meth:`reset` (for caches keyed by project)."""
+        if self._project_seed is not None:
+            return ("scenario", self._project_seed)
+        if not self.sim.jobs or self.sim.jobs is self._specs:
+            return ("model",)
+        return ("project", id(self._project))
 
     def schedule(self, method: str | None = None):
         """The episode's trajectory as a :class:`spdl.scheduling.schedule.Schedule` (times in the model's unit)."""

@@ -58,13 +58,7 @@ from spdl.mdp.build import ADVANCE, COMMIT, DONE_STATE, Mdp, MdpError, MdpOption
 from spdl.mdp.policy import MdpPolicy, UnknownState, encode
 from spdl.mdp.solve import Solution, solve
 from spdl.scheduling.schedule import operation_keys
-
-#: attempts the env samples at most (spdl.semantics.simulator.MAX_ATTEMPTS)
-MAX_ATTEMPTS = 1000
-#: the exact law of a table duration is given up (for the MDP's discretisation) past this many values
-MAX_SUPPORT = 200_000
-#: probability mass of further major-failure attempts below which the exact law stops
-ATTEMPT_TAIL = 1e-13
+from spdl.semantics.durations import integral_ticks, rounded_law
 
 
 class BridgeError(MdpError):
@@ -114,7 +108,7 @@ def mdp_model_for(env, durations: str = "env") -> tuple[ir.Model, list[str], boo
     for ri, robot in enumerate(sim.robots):
         if durations == "mdp":
             robots.append(robot)
-            exact = exact and all(_integral(a, sim.tick) for a in robot.abilities)
+            exact = exact and all(integral_ticks(a, sim.tick) for a in robot.abilities)
             continue
         abilities = []
         for ability in robot.abilities:
@@ -123,7 +117,7 @@ def mdp_model_for(env, durations: str = "env") -> tuple[ir.Model, list[str], boo
                 new = ability.model_copy(update={"duration": dist.Constant(value=sim.fixed[key] * sim.tick),
                                                  "minor": None, "major": 0.0})
             else:
-                law = _rounded_law(ability, sim.tick)
+                law = rounded_law(ability, sim.tick)
                 if law is None:
                     exact = False
                     notes.append(f"`{robot.name}` {ability.operation}: a continuous distribution; the MDP rounds "
@@ -144,88 +138,6 @@ def mdp_model_for(env, durations: str = "env") -> tuple[ir.Model, list[str], boo
         notes.append("durations=\"mdp\": the MDP rounds each piece of a duration (attempt, delay) to ticks, the "
                      "env rounds their sampled sum")
     return model, notes, exact
-
-
-def _integral(ability: ir.Ability, tick: float) -> bool:
-    """Are the ability's pieces (duration, minor delay) constants or tables of whole numbers of ticks
-    (so that rounding each piece is rounding their sum)?"""
-    pieces = [ability.duration] + ([ability.minor.delay] if ability.minor is not None and ability.minor.probability
-                                   else [])
-    for d in pieces:
-        table = _table(d)
-        if table is None or any(abs(v / tick - round(v / tick)) > 1e-9 for v, _ in table):
-            return False
-    return True
-
-
-def _table(d: dist.Distribution) -> list[tuple[float, float]] | None:
-    """``[(value, probability)]`` as the env samples ``d``, or None for a continuous distribution."""
-    atoms = d.atoms()  # a constant or a table
-    if atoms is not None:
-        total = float(sum(q for _, q in atoms))
-        return [(float(v), float(q) / total) for v, q in atoms if q > 0]
-    if d.is_deterministic:
-        return [(float(d.sample(np.random.default_rng(0))), 1.0)]
-    return None
-
-
-def _rounded_law(ability: ir.Ability, tick: float) -> tuple[list[int], list[float]] | None:
-    """The exact law of the ticks the env samples for ``ability`` (``spdl.semantics.simulator.Simulator._sample``:
-    per attempt ``max(0, duration + delay if minor)``, attempts summed in order while a major failure
-    strikes, the sum rounded, at least one tick when positive); None when a piece is continuous."""
-    base = _table(ability.duration)
-    if base is None:
-        return None
-    minor = ability.minor
-    delay = None
-    if minor is not None and minor.probability:
-        delay = _table(minor.delay)
-        if delay is None:
-            return None
-    attempt: dict[float, float] = {}
-    for v, q in base:
-        if delay is None:
-            attempt[max(0.0, v)] = attempt.get(max(0.0, v), 0.0) + q
-            continue
-        assert minor is not None  # a delay table comes from a minor failure
-        m = float(minor.probability)
-        attempt[max(0.0, v)] = attempt.get(max(0.0, v), 0.0) + q * (1.0 - m)
-        for w, r in delay:
-            t = v
-            t += w  # the env's float arithmetic, in its order
-            attempt[max(0.0, t)] = attempt.get(max(0.0, t), 0.0) + q * m * r
-    major = float(ability.major or 0.0)
-    totals: dict[float, float] = {}
-    sums: dict[float, float] = {0.0: 1.0}
-    for n in range(1, MAX_ATTEMPTS + 1):
-        nxt: dict[float, float] = {}
-        for s, ps in sums.items():
-            for a, pa in attempt.items():
-                total = s
-                total += a
-                nxt[total] = nxt.get(total, 0.0) + ps * pa
-        if len(nxt) > MAX_SUPPORT:
-            return None
-        last = n == MAX_ATTEMPTS or major <= 0
-        for s, ps in nxt.items():
-            totals[s] = totals.get(s, 0.0) + ps * (1.0 if last else 1.0 - major)
-        if last:
-            break
-        sums = {s: ps * major for s, ps in nxt.items()}
-        remaining = sum(sums.values())
-        if remaining < ATTEMPT_TAIL:
-            for s, ps in sums.items():  # the last sliver of mass: as if it finished here
-                totals[s] = totals.get(s, 0.0) + ps
-            break
-    pmf: dict[int, float] = {}
-    for s, ps in totals.items():
-        k = round(s / tick)
-        if s > 0:
-            k = max(1, k)
-        pmf[int(k)] = pmf.get(int(k), 0.0) + ps
-    ticks = sorted(k for k, q in pmf.items() if q > 0)
-    mass = sum(pmf[k] for k in ticks)
-    return ticks, [pmf[k] / mass for k in ticks]
 
 
 # ------------------------------------------------------------------ the state
@@ -435,7 +347,7 @@ def bridge_for(env, policy: MdpPolicy | None = None, options: MdpOptions | None 
     ``policy``: an already solved MDP to use (checked against the env) instead of building one."""
     env = env.unwrapped
     sim = env.sim
-    specs = sim.jobs if sim.jobs else env._specs
+    specs = env.job_specs
     if not specs:
         raise BridgeError("the env has no project yet: call env.reset() first")
     notes: list[str] = []
@@ -565,23 +477,14 @@ class MdpEnvPolicy(Policy):
     def reset(self, env, seed: int | None = None) -> None:
         self._resolve(env.unwrapped)
 
-    @staticmethod
-    def _key(env) -> tuple:
-        """Which project the env runs: a scenario's seed, the model's own jobs, or a given project."""
-        sim = env.sim
-        if env._project_seed is not None:
-            return ("scenario", env._project_seed)
-        if not sim.jobs or sim.jobs is env._specs:
-            return ("model",)
-        return ("project", id(env._project))
-
     def _resolve(self, env) -> EnvBridge:
         sim = env.sim
-        key = (id(sim), *self._key(env))
+        key = (id(sim), *env.project_key)
         hit = self._cache.get(key)
         if hit is None:
             bridge = bridge_for(env, self.given, self.options, self.durations)
-            hit = (bridge, env._project)  # (the project is kept so that its id stays its own)
+            # a given project is kept with its bridge, so that its id (in the key) stays its own
+            hit = (bridge, env.project if key[1] == "project" else None)
             self._cache[key] = hit
             while len(self._cache) > self.cache_size:
                 self._cache.popitem(last=False)
@@ -618,7 +521,7 @@ class MdpEnvPolicy(Policy):
                 return env.wait_action  # inside an advance: nothing can happen before hold[1]
             return self._fail(env, f"the env's state at tick {sim.now} is not in the MDP: {description}")
         label = acting.mdp.choice_labels[int(acting.solution.policy[s])]
-        mask = env._mask
+        mask = env.action_masks()
         if label[0] == COMMIT:
             _, j, plan, pairs = label
             robots = [0] * len(pairs)
@@ -643,7 +546,7 @@ class MdpEnvPolicy(Policy):
         if self.strict:
             raise BridgeError(message)
         self.fallbacks += 1
-        valid = np.flatnonzero(env._mask[: env.wait_action])
+        valid = np.flatnonzero(env.action_masks()[: env.wait_action])
         return int(valid[0]) if len(valid) else env.wait_action
 
 

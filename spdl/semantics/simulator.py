@@ -41,13 +41,12 @@ import numpy as np
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
+from spdl.semantics.durations import MAX_ATTEMPTS, sample_ticks
 from spdl.semantics.instance import Instance, JobSpec, Option, job_type
 
 if TYPE_CHECKING:
     from spdl.semantics.snapshot import Snapshot
 
-#: attempts of one operation before a run of major failures is cut short
-MAX_ATTEMPTS = 1000
 COMMITS = ("idle", "early")
 
 __all__ = ["COMMITS", "MAX_ATTEMPTS", "Advance", "Assignment", "Completion", "JobSpec", "Option", "Simulator",
@@ -381,20 +380,7 @@ class Simulator:
         return a
 
     def _sample(self, ability: ir.Ability) -> int:
-        rng = self.rng
-        total = 0.0
-        minor = ability.minor
-        for _ in range(MAX_ATTEMPTS):
-            t = ability.duration.sample(rng)
-            if minor is not None and minor.probability and rng.random() < minor.probability:
-                t += minor.delay.sample(rng)
-            total += max(0.0, t)
-            if not ability.major or rng.random() >= ability.major:
-                break
-        ticks = round(total / self.tick)
-        if total > 0:
-            ticks = max(1, ticks)
-        return int(ticks)
+        return sample_ticks(ability, self.tick, self.rng)
 
     def next_event(self) -> int | None:
         """The next tick at which a robot becomes free (a job ends, a busy robot is released)."""

@@ -26,13 +26,13 @@ from spdl.mdp import MdpOptions, solve_model  # noqa: E402
 from spdl.mdp.gym_bridge import (  # noqa: E402
     BridgeError,
     MdpEnvPolicy,
-    _rounded_law,
     bridge_for,
     describe,
     event_query_mdp,
     mdp_policy_for,
 )
 from spdl.mdp.policy import encode  # noqa: E402
+from spdl.semantics.durations import rounded_law  # noqa: E402
 from spdl.semantics.snapshot import InProgress, Snapshot, apply_snapshot  # noqa: E402
 from tests.mdp.conftest import ROOT, STOCHASTIC, mdp_of  # noqa: E402
 
@@ -240,9 +240,9 @@ def test_the_env_law_of_rounded_durations():
     model = spdl.loads(HALVES)
     work, fix = (r.abilities[0] for r in model.robots)
     # 1.5 / 2.5, plus 0.5 half the time: sums 1.5, 2.5, 2.0, 3.0 round (half to even) to 2, 2, 2, 3
-    assert _rounded_law(work, 1.0) == ([2, 3], [0.75, 0.25])
+    assert rounded_law(work, 1.0) == ([2, 3], [0.75, 0.25])
     # n attempts of 1.4 s: round(1.4 n) = 1, 3, 4, 6, 7, ... with probability 2^-n
-    ticks, probs = _rounded_law(fix, 1.0)
+    ticks, probs = rounded_law(fix, 1.0)
     assert ticks[:5] == [1, 3, 4, 6, 7] and probs[:3] == [0.5, 0.25, 0.125]
     assert sum(probs) == pytest.approx(1.0)
 
