@@ -82,13 +82,10 @@ def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
 
 #: the cycles the stricter graph (lazy imports, registrations, packages run first) still finds, each harmless at run
 #: time (every edge that closes it is an import inside a function) but an upward import all the same: a backend
-#: loading a model through the API, and gym's cpsat policy importing the backends package that registers gym. They
-#: go with the front end moving below the backends and CP-SAT becoming a package of its own (the house issue).
+#: loading a model through the API. It goes with the front end moving below the backends (the house issue); gym's
+#: cpsat policy no longer closes one since CP-SAT is a package of its own (spdl.cpsat, not under spdl.backends).
 #: Nothing may be added here: a new cycle fails the test, and a cycle that is gone must be removed from this list.
-KNOWN_CYCLES = {
-    frozenset({"spdl.api", "spdl.backends", "spdl.backends.gym_target", "spdl.gym.env"}),
-    frozenset({"spdl.backends", "spdl.backends.gym_target", "spdl.gym.simulate"}),
-}
+KNOWN_CYCLES: set[frozenset[str]] = set()
 
 
 def test_the_import_graph_has_no_new_cycle():
