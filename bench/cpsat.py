@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 import spdl
-from spdl.backends.cpsat import Options, compile_model, solve
+from spdl.cpsat import Options, compile_model, solve
 from spdl.lang.importers import import_file
 from spdl.scheduling.dispatch import dispatch
 from spdl.scheduling.verify import verify

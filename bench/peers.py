@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 
 import spdl
-from spdl.backends.cpsat import Options, solve
+from spdl.cpsat import Options, solve
 from spdl.scheduling.routes import Routes
 from spdl.scheduling.verify import verify
 from spdl.semantics.instance import Instance
@@ -233,7 +233,7 @@ def jobshop_models(workers: int, data: Path, names: list[str], seeds: int) -> No
     from ortools.sat.python import cp_model
     from pyjobshop.solvers.ortools import CPModel
 
-    from spdl.backends.cpsat import compile_model
+    from spdl.cpsat import compile_model
     from spdl.lang.importers import import_file
 
     print(f"{'instance':<8} {'spdl model s':>12} {'PyJobShop model s':>17}   per seed (spdl | PyJobShop)", flush=True)

@@ -100,7 +100,7 @@ def test_the_graph_sees_imports_inside_functions_registrations_and_packages():
     assert "spdl.cli.common" in edges["spdl.cli.solve"]
     assert "spdl.scheduling.verify" in edges["spdl.api"]  # a lazy import, inside verify()
     assert "spdl.backends.gym_target" in edges["spdl.backends"]  # a lazy registration
-    assert "spdl.backends" in edges["spdl.backends.mdp_target"] or "spdl.backends" in edges["spdl.gym.simulate"]
+    assert "spdl.backends" in edges["spdl.cli.common"]  # `from spdl.backends.base import ...` runs the package first
     assert "spdl" not in edges["spdl.api"]  # its own package is already running
 
 

@@ -273,7 +273,7 @@ def baselines(distances: bool, cpsat_offline: float, cpsat_window: float, projec
         timed("cpsat-window", online(window))
         rows["cpsat-window_not_optimal"] = [window.not_optimal, window.solves]
     if cpsat_offline > 0:
-        from spdl.backends import cpsat
+        from spdl import cpsat
         from spdl.diagnostics import SpdlError
 
         bounds, status = [], []

@@ -1,7 +1,7 @@
 """The ``cpsat`` target: the scheduling problem as an OR-Tools CP-SAT model.
 
 ``spdl compile FILE --target cpsat -o model.pb`` writes the ``CpModelProto``
-that :func:`spdl.backends.cpsat.compile_model` builds (``.pb`` binary,
+that :func:`spdl.cpsat.compile_model` builds (``.pb`` binary,
 ``.pbtxt`` protobuf text), minimising the model's first objective criterion,
 and prints a summary of it. ``spdl solve`` solves the same model.
 
@@ -50,10 +50,10 @@ class CpsatBackend(BaseBackend):
 
     # ------------------------------------------------------------------ compile
     def compile(self, model: ir.Model, options: Any = None):
-        """A :class:`spdl.backends.cpsat.Compiled` (``.cp`` is the CpModel)."""
+        """A :class:`spdl.cpsat.Compiled` (``.cp`` is the CpModel)."""
         settings: CpsatOptions = self.parse_options(options)
         try:
-            from spdl.backends import cpsat
+            from spdl import cpsat
         except ImportError as error:  # pragma: no cover - ortools is a dependency
             raise BackendError(f"the cpsat target needs OR-Tools (pip install ortools): {error}") from None
         compiled = cpsat.compile_model(model, cpsat.Options(**settings.model_dump()))
@@ -67,7 +67,7 @@ class CpsatBackend(BaseBackend):
     def solve(self, model: ir.Model, options: Any = None):
         """CP-SAT's schedule: optimal, or the best found in the time limit with its bound."""
         settings = parse_options(self.SolveOptions, options, what="the cpsat method")
-        from spdl.backends import cpsat
+        from spdl import cpsat
 
         return cpsat.solve(model, cpsat.Options(time_limit=settings.time_limit, workers=settings.workers,
                                                 seed=settings.seed, duration=settings.duration,

@@ -184,7 +184,7 @@ class _Reporter:
             message(f"{time.perf_counter() - self.started:7.2f} s  {self.criterion} {num(value)}")
             stderr().flush()
 
-    def progress(self, event) -> None:  # spdl.backends.cpsat.Progress: improvements, bounds and phases
+    def progress(self, event) -> None:  # spdl.cpsat.Progress: improvements, bounds and phases
         self.seen_progress = True
         improved = event.objective is not None and event.objective != self.best
         self.best, self.bound, self.phase = event.objective, event.bound, event.phase

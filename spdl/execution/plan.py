@@ -126,7 +126,7 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
     ``spdl solve`` does beside CP-SAT, but counted in steps, so reproducible), then hint CP-SAT with it."""
     from ortools.sat.python import cp_model
 
-    from spdl.backends import cpsat
+    from spdl import cpsat
     from spdl.scheduling.routes import improve_routes
     from spdl.semantics.instance import Instance
 
@@ -174,7 +174,7 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
 
 def _read(c, solver, statistic: str) -> Schedule:
     """The solution as a schedule (every job's plan, robots, start and end)."""
-    from spdl.backends.cpsat import solution_jobs
+    from spdl.cpsat import solution_jobs
 
     entries = solution_jobs(c, solver)
     makespan = max((e.end for e in entries), default=0.0)

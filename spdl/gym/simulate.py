@@ -116,7 +116,7 @@ def replay(model: ir.Model, schedule: Schedule, *, durations: str = "mean", quer
 
 
 def _cpsat(model: ir.Model, time_limit: float, seed: int) -> Schedule:
-    from spdl.backends import cpsat
+    from spdl import cpsat
 
     return cpsat.solve(model, cpsat.Options(time_limit=time_limit, workers=2, seed=seed))
 

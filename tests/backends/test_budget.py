@@ -4,7 +4,7 @@ import time
 from pathlib import Path
 
 import spdl
-from spdl.backends.cpsat import Options, Progress, solve
+from spdl.cpsat import Options, Progress, solve
 from spdl.lang.importers import import_file
 from spdl.scheduling.verify import verify
 from spdl.semantics.scenario import get_scenario, sample_project

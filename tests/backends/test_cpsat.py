@@ -8,7 +8,7 @@ from hypothesis import strategies as st
 
 import spdl
 from spdl import ir
-from spdl.backends.cpsat import Options, compile_model, solve
+from spdl.cpsat import Options, compile_model, solve
 from spdl.scheduling.verify import verify
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 import spdl
-from spdl.backends.cpsat import Options, solve
+from spdl.cpsat import Options, solve
 
 ROOT = Path(__file__).resolve().parents[2]
 FAST = Options(time_limit=5)

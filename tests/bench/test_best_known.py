@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ortools.sat.python import cp_model
 
-from spdl.backends.cpsat import Options, solve
+from spdl.cpsat import Options, solve
 from spdl.scheduling.routes import Routes
 from spdl.scheduling.verify import verify
 from spdl.semantics.instance import Instance

@@ -16,7 +16,7 @@ PAPER = EXAMPLES / "paper_rl.spd"
 
 @pytest.fixture(scope="module")
 def block_schedule():
-    from spdl.backends import cpsat
+    from spdl import cpsat
 
     model = spdl.load(EXAMPLES / "block_and_post.spd")
     return model, cpsat.solve(model, cpsat.Options(time_limit=5))
@@ -47,7 +47,7 @@ def test_replay_left_justifies_a_schedule_with_slack(block_schedule):
 
 
 def test_replay_on_a_sampled_paper_project_is_exact():
-    from spdl.backends import cpsat
+    from spdl import cpsat
 
     project = sample_project(spdl.load(PAPER), seed=0)
     schedule = cpsat.solve(project, cpsat.Options(time_limit=3))

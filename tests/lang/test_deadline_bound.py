@@ -87,7 +87,7 @@ def test_the_bound_is_never_above_the_optimum(seed):
     """Against CP-SAT's proven earliest end of every job (random small models, shared robots, travel, reach)."""
     from ortools.sat.python import cp_model
 
-    from spdl.backends.cpsat import Options, compile_model
+    from spdl.cpsat import Options, compile_model
 
     rng = random.Random(seed)
     for _ in range(20):  # a model whose jobs can all be staffed

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import spdl
-from spdl.backends.cpsat import Options, solve
+from spdl.cpsat import Options, solve
 from spdl.scheduling.verify import verify
 
 from .conftest import ROOT, mdp_of

@@ -17,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import spdl
-from spdl.backends.cpsat import Options, solve
+from spdl.cpsat import Options, solve
 from spdl.gym import AssemblyEnv
 from spdl.gym.policies import ReplayPolicy, make_policy
 from spdl.gym.simulate import run_episode

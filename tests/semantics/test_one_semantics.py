@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[2] / "spdl"
-CONSUMERS = ["backends/cpsat.py", "scheduling/dispatch.py", "scheduling/improve.py", "scheduling/verify.py",
+CONSUMERS = [*(f"cpsat/{p.name}" for p in sorted((PACKAGE / "cpsat").glob("*.py"))), "scheduling/dispatch.py", "scheduling/improve.py", "scheduling/verify.py",
              "scheduling/gantt.py", "scheduling/rules.py", "semantics/simulator.py", "gym/env.py", "gym/spaces.py",
              "gym/policies.py", "gym/rewards.py", "gym/simulate.py", "mdp/build.py"]
 #: what re-deriving a rule looks like

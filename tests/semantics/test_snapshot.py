@@ -3,7 +3,7 @@ from pathlib import Path
 import pytest
 
 import spdl
-from spdl.backends.cpsat import Options, solve
+from spdl.cpsat import Options, solve
 from spdl.scheduling.verify import verify
 from spdl.semantics.snapshot import Snapshot, apply_snapshot
 
