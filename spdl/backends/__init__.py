@@ -20,6 +20,11 @@ without arguments) or a factory function returning a backend. Plugins are
 loaded on first use of :func:`get` or :func:`available`; a plugin that fails to
 load is skipped and described by :func:`load_errors`, it never breaks the
 built-in targets.
+
+The dispatching rules (greedy, ect, random, and any registered later) are solve methods too: they
+are registered once in :mod:`spdl.registry` (``register_rule``, re-exported here; third parties use
+the entry-point group ``spdl.rules``), and :func:`methods` and :func:`get_method` read it, each rule
+solving through :class:`DispatchMethod`.
 """
 
 from __future__ import annotations
@@ -32,7 +37,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from spdl import ir
+from spdl import ir, registry
 from spdl.backends.base import (
     ENTRY_POINT_GROUP,
     Backend,
@@ -220,23 +225,34 @@ def get(name: str) -> Backend:
 
 
 def methods() -> list[str]:
-    """Names of every solve method (``spdl solve --method``), in registration order."""
+    """Names of every solve method (``spdl solve --method``): the backends' in registration order, then the
+    dispatching rules of :mod:`spdl.registry`."""
     load_plugins()
-    return list(_methods)
+    return list(_methods) + [r for r in registry.rules() if r not in _methods]
 
 
 def solve_methods() -> list[Method]:
-    load_plugins()
-    return [_resolve(_methods, name) for name in list(_methods)]
+    return [get_method(name) for name in methods()]
+
+
+#: the rules' solve methods, made on first lookup (a rule registered later is a method at once)
+_dispatchers: dict[str, DispatchMethod] = {}
 
 
 def get_method(name: str) -> Method:
-    """The solve method called ``name``; :class:`UnknownBackendError` lists the methods there are."""
+    """The solve method called ``name`` (a backend's, or a dispatching rule's); :class:`UnknownBackendError`
+    lists the methods there are."""
     if name not in _methods:
         load_plugins()
-    if name not in _methods:
-        raise UnknownBackendError(name, list(_methods), kind="method")
-    return _resolve(_methods, name)  # type: ignore[no-any-return]
+    if name in _methods:
+        return _resolve(_methods, name)  # type: ignore[no-any-return]
+    if registry.is_rule(name):
+        description = registry.spec(name).description
+        known = _dispatchers.get(name)
+        if known is None or known.description != description:
+            known = _dispatchers[name] = DispatchMethod(name, description)
+        return known
+    raise UnknownBackendError(name, methods(), kind="method")
 
 
 def method_description(method: object) -> str:
@@ -284,6 +300,7 @@ class DispatchMethod:
     heuristic = True
 
     def __init__(self, name: str, description: str):
+        #: the rule of :mod:`spdl.registry` it runs
         self.name = name
         self.description = description
 
@@ -306,11 +323,9 @@ class DispatchMethod:
 
 
 # built-in backends, in the order they are listed; each module is imported when its backend is looked up
+# (the dispatching rules, solve methods too, are registered in spdl.registry)
 register_lazy("json", "spdl.backends.json_target:JsonBackend", target=True)
 register_lazy("cpsat", "spdl.backends.cpsat_target:CpsatBackend", target=True, method=True)
-register(DispatchMethod("greedy", "a dispatcher (the paper's greedy): the fastest possible assignment now, with no thought for later jobs"))
-register(DispatchMethod("ect", "a dispatcher: the ready job, plan and robots that complete earliest, travel and waiting included"))
-register(DispatchMethod("random", "a dispatcher: a random ready job, plan and robots (seeded by --seed)"))
 register_lazy("gym", "spdl.backends.gym_target:GymBackend", target=True)
 register_lazy("mdp", "spdl.backends.mdp_target:MdpBackend", target=True)
 
@@ -341,7 +356,14 @@ __all__ = [
     "parse_options",
     "register",
     "register_lazy",
+    "register_policy",
+    "register_rule",
     "solve_methods",
     "solve_options",
     "unregister",
+    "unregister_rule",
 ]
+
+register_rule = registry.register_rule
+register_policy = registry.register_policy
+unregister_rule = registry.unregister

@@ -66,12 +66,17 @@ class GymBackend(BaseBackend):
         return env
 
     # -------------------------------------------------------------------- simulate
-    #: the policies :meth:`simulate` runs (spdl.gym.simulate.POLICIES, repeated so that checking names stays light)
-    policies = ("random", "greedy", "ect", "cpsat", "mdp")
+    @property
+    def policies(self) -> tuple[str, ...]:
+        """The policies :meth:`simulate` runs: the registry's for ``spdl simulate`` (light: it imports no policy)."""
+        from spdl import registry
+
+        return tuple(registry.names("simulate"))
 
     def simulate(self, model: ir.Model, policies: list[str], episodes: int, seed: int = 0, **settings: Any):
         """Makespan statistics of ``policies`` over ``episodes`` episodes (:func:`spdl.gym.simulate.simulate`);
-        :class:`OptionError` for environment settings it does not take."""
+        :class:`OptionError` for environment settings it does not take, or a commit rule a policy cannot run under."""
+        from spdl import registry
         from spdl.backends.base import OptionError
         from spdl.gym.env import AssemblyEnv
         from spdl.gym.simulate import simulate
@@ -79,6 +84,8 @@ class GymBackend(BaseBackend):
         env_settings = {k: settings[k] for k in ("jobs", "scenario", "query", "durations") if k in settings}
         try:
             AssemblyEnv(model, distances=False, observation="flat", **env_settings)
+            for name in policies:
+                registry.commit_for(name, settings.get("commit"))
         except ValueError as error:
             raise OptionError(str(error)) from None
         return simulate(model, policies, episodes, seed, **settings)

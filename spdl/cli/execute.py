@@ -1,11 +1,14 @@
 """``spdl execute FILE``: a model's stochastic execution under policies, episode after episode
-(:mod:`spdl.execution`; docs/uncertainty.md)."""
+(:mod:`spdl.execution`; docs/uncertainty.md). The policies are the registry's (:mod:`spdl.registry`);
+each runs under its own commit rule (a plan early, the rules idle) unless ``--commit`` says otherwise,
+and the table says which."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 
+from spdl import registry
 from spdl.cli.common import (
     EXIT_ERRORS,
     EXIT_OK,
@@ -31,18 +34,20 @@ from spdl.cli.common import (
 )
 from spdl.diagnostics import SpdlError
 
-POLICIES = ("replay", "replan", "ect", "greedy", "random", "mdp")
+#: the policies run when ``--policy`` is not given
+DEFAULT = "replay,replan,ect"
 
 
-def policies_arg(values: list[str] | None) -> list[str]:
-    names: list[str] = []
-    for item in values or ["replay,replan,ect"]:
-        for name in item.split(","):
-            name = name.strip()
-            if name not in POLICIES:
-                raise UsageError(f"unknown policy `{name}`; use {', '.join(POLICIES)} (comma-separated or repeated)")
-            if name not in names:
-                names.append(name)
+def policies_arg(values: list[str] | None, command: str = "execute", default: str = DEFAULT,
+                 commit: str | None = None) -> list[str]:
+    """``--policy`` values as the registry's policies of ``command``; a usage error for an unknown name or
+    one that cannot run under ``--commit``."""
+    try:
+        names = registry.parse(values, command, default)
+        for name in names:
+            registry.commit_for(name, commit)
+    except ValueError as failure:
+        raise UsageError(str(failure)) from None
     return names
 
 
@@ -93,7 +98,7 @@ def cmd_execute(args) -> int:
     from spdl.execution.execute import ExecuteOptions, execute
     from spdl.execution.executor import PoolStartError, RayUnavailable
 
-    names = policies_arg(args.policy)
+    names = policies_arg(args.policy, commit=args.commit)
     too_many(args.episodes, len(names))
     if args.plot:
         refuse_replacing_inputs({"--plot": args.plot}, {"FILE": args.file})
@@ -130,7 +135,7 @@ def cmd_execute(args) -> int:
     except (RayUnavailable, PoolStartError) as failure:  # say what to do, exit 1
         raise CommandFailed(str(failure)) from None
     unit = model.units.time
-    summaries = [r.summary(args.seed) for r in results]
+    summaries = [r.summary(args.seed) for r in results]  # each says its commit rule
     if args.plot:
         plot_ecdf(args.plot, {r.policy: r.makespans for r in results},
                   f"{model.name or args.file}: makespan over {args.episodes} episodes", unit)
@@ -148,14 +153,14 @@ def cmd_execute(args) -> int:
         rows = []
         for s in summaries:
             ci = s["mean_ci"]
-            rows.append([s["policy"], f"{s['completed']}/{s['episodes']}", significant(s["mean"]),
+            rows.append([s["policy"], s["commit"], f"{s['completed']}/{s['episodes']}", significant(s["mean"]),
                          "-" if ci is None else interval_text(ci[0], ci[1]), significant(s["std"], 3),
                          significant(s["p50"]), significant(s["p90"]), significant(s["p99"]),
                          num(s["replans_per_episode"], 2), num(s["planning_seconds"], 2)])
         title = (f"makespan [{unit}] over {args.episodes} episodes of {model.name or args.file}, seed {args.seed}, "
                  f"plans on {args.duration}")
-        print_table(args, title, ("policy", "done", "mean", "95% CI", "std", "p50", "p90", "p99", "replans/ep",
-                                  "planning [s]"), rows, justify=("left",) + ("right",) * 9)
+        print_table(args, title, ("policy", "commit", "done", "mean", "95% CI", "std", "p50", "p90", "p99",
+                                  "replans/ep", "planning [s]"), rows, justify=("left", "left") + ("right",) * 9)
         for r in results:
             for i, seed, error, _ in r.errors[:5]:
                 print(f"{r.policy}: episode {i} (seed {seed}) failed: {error}")
@@ -210,10 +215,12 @@ def add_commands(command) -> None:
     p = command("execute", cmd_execute, "run a model's stochastic execution under policies (replay, replan, ...)",
                 "Execute a model under uncertainty (sampled durations, minor delays, major failures) with each policy "
                 "for N episodes and print makespan statistics with 95% confidence intervals. replay follows the "
-                "offline CP-SAT plan; replan re-solves from a snapshot at each deviation. See docs/uncertainty.md.")
+                "offline CP-SAT plan (committing robots early, as planned, unless --commit idle); replan re-solves "
+                "from a snapshot at each deviation. See docs/uncertainty.md.")
     p.add_argument("file", metavar="FILE", help="a .spd file, or - for standard input")
     p.add_argument("-p", "--policy", action="append", metavar="NAME",
-                   help="replay, replan, ect, greedy, random or mdp; repeat or comma-separate (default: replay,replan,ect)")
+                   help=f"{', '.join(registry.names('execute'))}; repeat or comma-separate (default: {DEFAULT}). "
+                        f"{registry.help_text('execute')}")
     p.add_argument("-n", "--episodes", type=episodes_arg, default=100, metavar="N", help="episodes per policy (default 100)")
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S",
                    help="the run's seed; episode i draws from a seed derived from S and i (default 0)")
@@ -228,8 +235,9 @@ def add_commands(command) -> None:
                    help="budget for the initial plan, in deterministic seconds: CP-SAT's, and 400 steps of the "
                         "routes search per second before it (default 5)")
     p.add_argument("--max-replans", type=count_arg, default=1000, metavar="N", help="replans per episode at most")
-    p.add_argument("--commit", choices=("idle", "early"), default="idle",
-                   help="when the dispatching rules (ect, greedy, random) may commit robots (default idle)")
+    p.add_argument("--commit", choices=registry.COMMITS, default=None,
+                   help="when robots may be committed: idle (the online rule) or early (ahead, while busy); "
+                        "default: each policy's own (a plan early, followed as planned; the rules and mdp idle)")
     p.add_argument("-j", "--workers", type=workers_arg, default=1, metavar="K",
                    help="local worker processes (default 1: in this process)")
     p.add_argument("--ray", type=ray_arg, default=None, metavar="ADDRESS",

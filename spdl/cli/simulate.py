@@ -1,10 +1,16 @@
 """``spdl simulate FILE``: policies episode after episode in the Gymnasium environment
-(:func:`spdl.simulate` does the work; Gymnasium is imported only when the command runs)."""
+(the gym backend's :meth:`simulate` does the work; Gymnasium is imported only when the command runs).
+
+The policies are the registry's (:mod:`spdl.registry`): ``--policy`` choices and ``--help`` read it.
+A plan-based policy (``cpsat``) replays its schedule exactly (``commit="early"``) unless ``--commit idle``
+asks for the online rule; the table's ``commit`` column says which rule each row ran under.
+"""
 
 from __future__ import annotations
 
 import sys
 
+from spdl import registry
 from spdl.cli.common import (
     EXIT_ERRORS,
     EXIT_OK,
@@ -20,31 +26,32 @@ from spdl.cli.common import (
     significant,
     workers_arg,
 )
-from spdl.cli.execute import ray_arg, too_many
+from spdl.cli.execute import policies_arg, ray_arg, too_many
 from spdl.diagnostics import SpdlError
 
-#: the policies ``--policy`` takes (spdl.gym.simulate.POLICIES, repeated to keep --help light)
-POLICIES = ("random", "greedy", "ect", "cpsat", "mdp")
+#: the policies run when ``--policy`` is not given
+DEFAULT = "random,greedy,ect"
 
 
 def cmd_simulate(args) -> int:
-    from spdl import api
+    from spdl import backends
 
-    too_many(args.episodes, len({n.strip() for p in args.policy or ["random,greedy,ect"] for n in p.split(",")}))
+    names = policies_arg(args.policy, "simulate", DEFAULT, args.commit)
+    too_many(args.episodes, len(names))
     loaded = load_model(args, args.file)
     if loaded is None:
         return EXIT_ERRORS
     model, sources = loaded
     options = dict(query=args.query, jobs=args.jobs, scenario=args.scenario, durations=args.durations,
-                   time_limit=args.time_limit, workers=args.workers, ray=args.ray)
-    policies = args.policy or ["random,greedy,ect"]
+                   time_limit=args.time_limit, workers=args.workers, ray=args.ray, commit=args.commit)
+    # the gym backend itself, not spdl.simulate: the API takes no commit rule yet
+    gym = backends.get("gym")
     show = args.format == "text" and sys.stderr.isatty()
     try:
         if show:
             from rich.console import Console
             from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-            names = {n.strip() for p in policies for n in p.split(",")}
             with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                           console=Console(stderr=True), transient=True) as bar:
                 task = bar.add_task("simulating", total=len(names) * args.episodes)
@@ -52,10 +59,11 @@ def cmd_simulate(args) -> int:
                 def progress(name: str) -> None:
                     bar.update(task, advance=1, description=f"simulating {name}")
 
-                results = api.simulate(model, policies, args.episodes, args.seed, progress=progress, **options)
+                results = gym.simulate(model, names, args.episodes, args.seed,  # type: ignore[attr-defined]
+                                       progress=progress, **options)
         else:
-            results = api.simulate(model, policies, args.episodes, args.seed, **options)
-    except api.ArgumentError as failure:
+            results = gym.simulate(model, names, args.episodes, args.seed, **options)  # type: ignore[attr-defined]
+    except backends.OptionError as failure:
         raise UsageError(str(failure)) from None
     except SpdlError as failure:
         report(args, failure.diagnostics, sources)
@@ -75,13 +83,13 @@ def cmd_simulate(args) -> int:
     rows = []
     for s in results:
         d = s.summary()
-        row = [s.policy, str(len(s.makespans))] + [significant(d[k]) for k in ("mean", "std", "min", "p5", "p50", "p95", "max")]
+        row = [s.policy, s.commit, str(len(s.makespans))] + [significant(d[k]) for k in ("mean", "std", "min", "p5", "p50", "p95", "max")]
         if s.failures:
-            row[1] += f" ({s.failures} stuck)"
+            row[2] += f" ({s.failures} stuck)"
         rows.append(row)
     title = f"makespan [{unit}] over {args.episodes} episodes of {model.name or args.file}, seed {args.seed}, query {args.query}"
-    print_table(args, title, ("policy", "episodes", "mean", "std", "min", "p5", "p50", "p95", "max"), rows,
-                justify=("left",) + ("right",) * 8)
+    print_table(args, title, ("policy", "commit", "episodes", "mean", "std", "min", "p5", "p50", "p95", "max"),
+                rows, justify=("left", "left") + ("right",) * 8)
     for s in results:
         for why in getattr(s, "reasons", None) or []:
             print(f"{s.policy}: stuck: {why}")
@@ -94,11 +102,15 @@ def add_commands(command) -> None:
     p = command("simulate", cmd_simulate, "run policies in the Gymnasium environment",
                 "Run policies episode after episode in the environment of a model (spdl/Assembly-v0; "
                 "a new project per episode when the model has a scenario) and print makespan statistics. "
-                "cpsat solves each project offline (full knowledge) and replays the schedule. See docs/backends/gym.md.")
+                "cpsat solves each project offline (full knowledge) and replays the schedule exactly (commit early) "
+                "unless --commit idle asks for the online rule. See docs/backends/gym.md.")
     p.add_argument("file", metavar="FILE", help="a .spd file, or - for standard input")
     p.add_argument("-p", "--policy", action="append", metavar="NAME",
-                   help="random, greedy, ect, cpsat or mdp (the exact MDP's optimal policy); "
-                        "repeat or comma-separate (default: random,greedy,ect)")
+                   help=f"{', '.join(registry.names('simulate'))}; repeat or comma-separate (default: {DEFAULT}). "
+                        f"{registry.help_text('simulate')}")
+    p.add_argument("--commit", choices=registry.COMMITS, default=None,
+                   help="when robots may be committed: idle (the online rule) or early (ahead, while busy); "
+                        "default: each policy's own (a plan early, replayed exactly; the rules and mdp idle)")
     p.add_argument("-n", "--episodes", type=episodes_arg, default=100, metavar="N", help="episodes per policy (default 100)")
     p.add_argument("--seed", type=seed_arg, default=0, metavar="S", help="episode e is reset with seed S + e (default 0)")
     p.add_argument("--query", choices=("step", "event"), default="event",

@@ -2,7 +2,8 @@
 
 The execution is the simulator's (:class:`spdl.semantics.simulator.Simulator`, ``durations="sample"``:
 the same sampling as the Gym backend — each operation's durations, minor delays and major-failure
-restarts drawn when its job is assigned, hidden from the policy until the job ends). Policies:
+restarts drawn when its job is assigned, hidden from the policy until the job ends). The policies are
+those of :mod:`spdl.registry` that ``spdl execute`` runs (:data:`POLICIES`, read from it when asked for):
 
 * ``replay`` — the offline CP-SAT plan (planned on the ``duration`` statistic, ``mean`` or ``pNN``),
   followed with its plans, robots and each robot's order; times shift (:class:`~spdl.execution.plan.PlanFollower`,
@@ -13,12 +14,14 @@ restarts drawn when its job is assigned, hidden from the policy until the job en
   CP-SAT on the snapshot of the running simulation (:meth:`Simulator.snapshot`, applied with
   :func:`~spdl.semantics.snapshot.apply_snapshot`), warm-started from the rest of the current plan,
   within a per-replan budget of deterministic time;
-* ``ect``, ``greedy``, ``random`` — the online dispatching rules of :mod:`spdl.scheduling.rules`
-  (``commit="idle"`` by default, as ``spdl simulate`` runs them);
+* every dispatching rule (built in: ``ect``, ``greedy``, ``random`` of :mod:`spdl.scheduling.rules`)
+  — online (``commit="idle"`` by default, as ``spdl simulate`` runs them);
 * ``mdp`` — the exact MDP's optimal policy in the Gym environment (:class:`spdl.mdp.gym_bridge.MdpEnvPolicy`,
   event queries), for models small enough.
 
-Episode ``i`` of a run with seed ``S`` draws from :func:`~spdl.execution.executor.item_seed` ``(S, i)``,
+Each policy runs under its own commit rule (:attr:`spdl.registry.PolicySpec.commit`: a plan ``early``,
+followed as planned; the rules and the MDP ``idle``) unless :attr:`ExecuteOptions.commit` names one, and
+:meth:`PolicyResult.summary` says which. Episode ``i`` of a run with seed ``S`` draws from :func:`~spdl.execution.executor.item_seed` ``(S, i)``,
 the same for every policy, executor and number of workers.
 """
 
@@ -34,17 +37,25 @@ from typing import Any
 
 import numpy as np
 
-from spdl import ir
+from spdl import ir, registry
 from spdl.diagnostics import SpdlError
 from spdl.execution import MAX_EPISODES, executor
 from spdl.execution.plan import Justified, PlanBroken, PlanFollower, left_justify, plan, restrict
 from spdl.execution.stats import summarize
-from spdl.scheduling.rules import ECTRule, make_rule, play
+from spdl.scheduling.rules import ECTRule, play
 from spdl.scheduling.schedule import Schedule
 from spdl.semantics.simulator import Simulator
 
-POLICIES = ("replay", "replan", "ect", "greedy", "random", "mdp")
-PLANNED = ("replay", "replan")
+
+def __getattr__(name: str) -> Any:
+    """``POLICIES`` (what :func:`execute` runs) and ``PLANNED`` (those following a plan), from the registry."""
+    if name == "POLICIES":
+        return tuple(registry.names("execute"))
+    if name == "PLANNED":
+        return tuple(n for n in registry.names("execute") if registry.spec(n).plan)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 THRESHOLD = re.compile(r"\s*(\d+(\.\d*)?|\.\d+)\s*(%?)\s*")
 
 
@@ -66,8 +77,9 @@ class ExecuteOptions:
     max_replans: int = 1000
     #: an overdue running job is assumed to need this share of its planned duration again
     overdue: float = 0.5
-    #: the dispatching rules' commit rule (replay and replan commit early; the MDP idle)
-    commit: str = "idle"
+    #: the commit rule every policy runs under; ``None``: each its own (replay and replan early, the rules
+    #: and the MDP idle: :attr:`spdl.registry.PolicySpec.commit`)
+    commit: str | None = None
     #: keep each replan's snapshot, snapshot model and schedule in the episode (tests, debugging)
     trace: bool = False
     #: keep each episode's trajectory
@@ -123,6 +135,11 @@ class Context:
     plan: Schedule | None = None
     plan_status: str | None = None
 
+    @property
+    def commit(self) -> str:
+        """The commit rule this policy runs under."""
+        return registry.commit_for(self.policy, self.options.commit)
+
 
 #: steps of the routes search before CP-SAT in the initial plan, per deterministic second of ``plan_time``
 #: (about a wall second on the truss; the search is what makes ``spdl solve``'s schedules good on models
@@ -141,9 +158,10 @@ def initial_plan(model: ir.Model, options: ExecuteOptions) -> tuple[Schedule, st
 
 def make_worker(context: Context) -> Callable[[tuple[int, int]], Episode]:
     """The episode runner for ``context.policy`` (built once per process)."""
-    if context.policy in PLANNED:
+    found = registry.spec(context.policy)
+    if found.plan:
         return PlanRunner(context)
-    if context.policy == "mdp":
+    if found.mdp:
         return MdpRunner(context)
     return RuleRunner(context)
 
@@ -153,9 +171,9 @@ class RuleRunner:
 
     def __init__(self, context: Context):
         self.model = context.model
-        self.sim = Simulator(self.model, "sample", commit=context.options.commit)
+        self.sim = Simulator(self.model, "sample", commit=context.commit)
         self.specs = self.sim.job_specs(self.model, {})
-        self.rule = make_rule(context.policy, context.seed)
+        self.rule = registry.make_rule(context.policy, context.seed)
         self.limit = self.sim.instance.max_options  # every option, as `spdl solve` and the gym env offer
         self.keep = context.options.keep_schedule
 
@@ -180,7 +198,7 @@ class MdpRunner:
         from spdl.mdp.gym_bridge import MdpEnvPolicy
 
         self.env = AssemblyEnv(context.model, jobs="model", query="event", durations="sample", distances=False,
-                               observation="flat", reward="makespan")
+                               observation="flat", reward="makespan", commit=context.commit)
         self.policy = MdpEnvPolicy()
 
     def __call__(self, item: tuple[int, int]) -> Episode:
@@ -199,11 +217,12 @@ class PlanRunner:
     def __init__(self, context: Context):
         self.model = context.model
         self.options = context.options
-        self.replan = context.policy == "replan"
+        self.replan = registry.spec(context.policy).replans
+        self.name = context.policy
         if context.plan is None:
             raise ValueError("replay and replan need the initial plan in the context")
         self.plan = context.plan
-        self.sim = Simulator(self.model, "sample", commit="early")
+        self.sim = Simulator(self.model, "sample", commit=context.commit)
         self.specs = self.sim.job_specs(self.model, {})
         self.justified = left_justify(self.model, self.plan, self.options.duration)
         self.threshold, self.relative = parse_threshold(self.options.threshold)
@@ -289,7 +308,7 @@ class PlanRunner:
         if sim.finished:
             episode.makespan = sim.makespan() * sim.tick
         if self.options.keep_schedule:
-            episode.schedule = sim.schedule("replan" if self.replan else "replay")
+            episode.schedule = sim.schedule(self.name)
         return episode
 
     @property
@@ -352,6 +371,8 @@ class PolicyResult:
     plan_seconds: float = 0.0
     plan_status: str | None = None
     plan_makespan: float | None = None
+    #: the commit rule its episodes ran under
+    commit: str = "idle"
 
     @property
     def makespans(self) -> list[float]:
@@ -364,6 +385,7 @@ class PolicyResult:
         planning = sum(e.planning_seconds for e in self.episodes)
         out.update({
             "policy": self.policy,
+            "commit": self.commit,
             "episodes": n + len(self.errors),
             "completed": len(self.makespans),
             "stuck": sum(e.stuck is not None for e in self.episodes),
@@ -388,9 +410,11 @@ def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, 
 
     ``plans`` may give the initial plan per duration statistic (else it is solved once here)."""
     options = options or ExecuteOptions()
+    known = registry.names("execute")
     for name in policies:
-        if name not in POLICIES:
-            raise ValueError(f"unknown policy `{name}`; use {', '.join(POLICIES)}")
+        if name not in known:
+            raise ValueError(f"unknown policy `{name}`; use {', '.join(known)}")
+        registry.commit_for(name, options.commit)
     parse_threshold(options.threshold)
     if not 0 <= episodes * len(policies) <= MAX_EPISODES:
         raise ValueError(f"{episodes:,} episodes under {len(policies)} policies: a run has 0 to {MAX_EPISODES:,} "
@@ -402,7 +426,8 @@ def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, 
     for name in policies:
         context = Context(model, name, seed, options)
         result_plan: tuple[str | None, float] = (None, 0.0)
-        if name in PLANNED:
+        planned = registry.spec(name).plan
+        if planned:
             if options.duration not in cache:
                 schedule, status, seconds = initial_plan(model, options)
                 cache[options.duration] = schedule
@@ -415,8 +440,8 @@ def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, 
         seconds = time.perf_counter() - started
         done = [o.value for o in outcomes if o.ok]
         errors = [(o.index, items[o.index][1], o.error or "", o.traceback or "") for o in outcomes if not o.ok]
-        result = PolicyResult(name, done, errors, seconds)
-        if name in PLANNED:
+        result = PolicyResult(name, done, errors, seconds, commit=context.commit)
+        if planned:
             result.plan_status, result.plan_seconds = result_plan
             result.plan_makespan = context.plan.makespan if context.plan is not None else None
         out.append(result)

@@ -1,11 +1,12 @@
-"""Baseline policies acting in :class:`spdl.gym.AssemblyEnv`: random, greedy, ECT, schedule replay.
+"""Baseline policies acting in :class:`spdl.gym.AssemblyEnv`: the dispatching rules, schedule replay.
 
 A policy is called with the environment (``policy(env) -> action``) and sees what
 an online scheduler sees: the visible queue, which robots may be committed, and for
 busy robots their *projected* end (the duration statistic, not the sampled
-duration). ``random``, ``greedy`` and ``ect`` are the dispatching rules of
-:mod:`spdl.scheduling.rules` — the same objects ``spdl solve --method`` runs —
-acting through the action mask (docs/backends/gym.md says what each sees).
+duration). Every dispatching rule of :mod:`spdl.registry` (built in: ``random``, ``greedy`` and ``ect``
+of :mod:`spdl.scheduling.rules`, the same objects ``spdl solve --method`` runs) is a policy by its name,
+``make_policy(name)``, acting through the action mask (docs/backends/gym.md says what each sees);
+:data:`POLICIES` lists them, read from the registry when asked for.
 
 ``ReplayPolicy(schedule)`` follows a schedule (e.g. CP-SAT's): each job with the
 schedule's plan and robots, each robot's jobs in the schedule's order, every job as
@@ -17,10 +18,12 @@ schedule, exactly where an optimal one ends.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
+from spdl import registry
 from spdl.scheduling.follow import ScheduleOrder
-from spdl.scheduling.rules import make_rule
 from spdl.scheduling.schedule import Schedule
 
 
@@ -43,13 +46,15 @@ def _fallback(env) -> int:
     return int(valid[0]) if len(valid) else env.wait_action
 
 
-class _RulePolicy(Policy):
-    """A dispatching rule of :mod:`spdl.scheduling.rules` acting through the env's action mask."""
+class RulePolicy(Policy):
+    """The dispatching rule ``rule_name`` of :mod:`spdl.registry` acting through the env's action mask."""
 
     rule_name = ""
 
-    def __init__(self, seed: int | None = None):
-        self.rule = make_rule(self.rule_name, seed)
+    def __init__(self, seed: int | None = None, *, rule_name: str | None = None):
+        if rule_name is not None:
+            self.name = self.rule_name = rule_name
+        self.rule = registry.make_rule(self.rule_name, seed)
 
     def reset(self, env, seed: int | None = None) -> None:
         self.rule.reset(seed)
@@ -70,7 +75,7 @@ class _RulePolicy(Policy):
         return slot[choice[0]] * K + choice[1]
 
 
-class RandomPolicy(_RulePolicy):
+class RandomPolicy(RulePolicy):
     """A uniformly random valid assignment (:class:`spdl.scheduling.rules.RandomRule`); waits only when
     no assignment is possible (``include_wait=True``: uniformly over every valid action, wait included)."""
 
@@ -94,13 +99,13 @@ class RandomPolicy(_RulePolicy):
         return int(valid[self.rng.integers(len(valid))]) if len(valid) else env.wait_action
 
 
-class GreedyPolicy(_RulePolicy):
+class GreedyPolicy(RulePolicy):
     """The paper's greedy (:class:`spdl.scheduling.rules.GreedyRule`): the fastest valid assignment now."""
 
     name = rule_name = "greedy"
 
 
-class ECTPolicy(_RulePolicy):
+class ECTPolicy(RulePolicy):
     """Earliest completion time (:class:`spdl.scheduling.rules.ECTRule`) over the visible jobs."""
 
     name = rule_name = "ect"
@@ -156,14 +161,21 @@ class ReplayPolicy(Policy):
         return env.wait_action
 
 
-POLICIES = ("random", "greedy", "ect")
+def __getattr__(name: str) -> Any:
+    """``POLICIES``: the env's policies by name, the registry's rules (read now: a rule registered later is one)."""
+    if name == "POLICIES":
+        return tuple(registry.rules())
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-def make_policy(name: str, seed: int | None = None) -> Policy:
-    if name == "random":
-        return RandomPolicy(seed)
-    if name == "greedy":
-        return GreedyPolicy(seed)
-    if name == "ect":
-        return ECTPolicy(seed)
-    raise ValueError(f"unknown policy {name!r}; use one of {', '.join(POLICIES)} (or ReplayPolicy(schedule))")
+def make_policy(name: str, seed: int | None = None, *, schedule: Schedule | None = None) -> Policy:
+    """The env policy ``name``: a dispatching rule of the registry, or (``schedule`` given) a plan-based
+    policy's replay of it (:class:`ReplayPolicy`)."""
+    if registry.is_rule(name):
+        return RulePolicy(seed, rule_name=name)
+    if name in registry.names() and registry.spec(name).plan:
+        if schedule is None:
+            raise ValueError(f"the {name} policy follows a plan: make_policy({name!r}, schedule=...)")
+        return ReplayPolicy(schedule)
+    raise ValueError(f"unknown policy {name!r}; use one of {', '.join(registry.rules())} "
+                     "(or ReplayPolicy(schedule))")

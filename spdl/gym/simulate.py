@@ -2,10 +2,17 @@
 
 Every policy is evaluated on the same episodes: episode ``e`` is ``reset(seed=seed + e)``,
 so in scenario mode each policy gets the same sampled projects (the project's
-seed is the first number the environment draws). ``cpsat`` solves each project
-offline with full knowledge (the whole project, mean durations) and replays the
-schedule with :class:`~spdl.gym.policies.ReplayPolicy` in an environment that
-sees every job (a visible window would hide jobs the schedule starts early).
+seed is the first number the environment draws). The policies are those of
+:mod:`spdl.registry` that ``spdl simulate`` runs: every dispatching rule, ``mdp``, and
+``cpsat``, which solves each project offline with full knowledge (the whole project, mean
+durations) and replays the schedule with :class:`~spdl.gym.policies.ReplayPolicy` in an
+environment that sees every job (a visible window would hide jobs the schedule starts early).
+
+A plan replayed is the plan: a plan-based policy runs under ``commit="early"`` (robots committed
+ahead, as CP-SAT plans them), so on deterministic durations its makespan is the schedule's;
+``commit="idle"`` asks for the online rule instead (the plan's early reservations dropped). Each
+policy runs under its own commit rule (:attr:`spdl.registry.PolicySpec.commit`) unless ``commit``
+is given, and :attr:`Stats.commit` says which it used.
 """
 
 from __future__ import annotations
@@ -16,12 +23,17 @@ from typing import Any
 
 import numpy as np
 
-from spdl import ir
+from spdl import ir, registry
 from spdl.gym.env import AssemblyEnv
 from spdl.gym.policies import Policy, ReplayPolicy, make_policy
 from spdl.scheduling.schedule import Schedule
 
-POLICIES = ("random", "greedy", "ect", "cpsat", "mdp")
+
+def __getattr__(name: str) -> Any:
+    """``POLICIES``: the policies :func:`simulate` runs, read from the registry when asked for."""
+    if name == "POLICIES":
+        return tuple(registry.names("simulate"))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _mdp_policy() -> Policy:
@@ -29,12 +41,6 @@ def _mdp_policy() -> Policy:
     from spdl.mdp.gym_bridge import MdpEnvPolicy
 
     return MdpEnvPolicy()
-
-
-def _mdp_error() -> type[Exception]:
-    from spdl.mdp.build import MdpError
-
-    return MdpError
 
 
 @dataclass
@@ -52,6 +58,8 @@ class Episode:
 class Stats:
     policy: str
     makespans: list[float] = field(default_factory=list)
+    #: the commit rule the episodes ran under (``early``: a plan replayed as planned; ``idle``: the online rule)
+    commit: str = "idle"
     failures: int = 0
     #: why episodes got stuck (distinct deadlock reasons, see Simulator.deadlock_reason)
     reasons: list[str] = field(default_factory=list)
@@ -69,7 +77,8 @@ class Stats:
                 "p5": float(p5), "p50": float(p50), "p95": float(p95), "max": float(a.max())}
 
     def to_dict(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"policy": self.policy, "episodes": len(self.makespans) + self.failures,
+        out: dict[str, Any] = {"policy": self.policy, "commit": self.commit,
+                               "episodes": len(self.makespans) + self.failures,
                                "failures": self.failures, **self.summary()}
         if self.reasons:
             out["stuck"] = list(self.reasons)
@@ -124,15 +133,20 @@ def _cpsat(model: ir.Model, time_limit: float, seed: int) -> Schedule:
 def simulate(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, *, query: str = "event",
              jobs: str = "auto", scenario: str | None = None, durations: str = "sample", time_limit: float = 10.0,
              progress: Callable[[str], None] | None = None, env_kwargs: dict | None = None,
-             workers: int = 1, ray: str | None = None) -> list[Stats]:
+             workers: int = 1, ray: str | None = None, commit: str | None = None) -> list[Stats]:
     """Makespans of each policy over ``episodes`` episodes (model time units), on the one executor:
-    ``workers`` local processes or Ray (``ray``); the results do not depend on which."""
+    ``workers`` local processes or Ray (``ray``); the results do not depend on which. Each policy runs
+    under ``commit``, else its own commit rule (a plan: ``early``, replayed exactly); :class:`ValueError`
+    for a policy that cannot run under ``commit``."""
     out = []
-    common = dict(jobs=jobs, scenario=scenario, query=query, durations=durations, distances=False,
-                  observation="flat", reward="makespan", **(env_kwargs or {}))
+    specs = {name: registry.spec(name) for name in policies}
+    commits = {name: registry.commit_for(name, commit) for name in policies}
+    base = dict(jobs=jobs, scenario=scenario, query=query, durations=durations, distances=False,
+                observation="flat", reward="makespan", **(env_kwargs or {}))
     for name in policies:
-        stats = Stats(name)
-        if name == "cpsat":
+        stats = Stats(name, commit=commits[name])
+        common = {**base, "commit": commits[name]}
+        if specs[name].plan:
             env = AssemblyEnv(model, **common)
             if env.scenario is not None:
                 env = AssemblyEnv(model, **{**common, "visible": env.n_jobs})
@@ -147,7 +161,7 @@ def simulate(model: ir.Model, policies: list[str], episodes: int, seed: int = 0,
                     fixed = schedule
                     stats.optimal += schedule.status == "optimal"
                     stats.solves += 1
-                policy: Policy = ReplayPolicy(schedule)
+                policy: Policy = make_policy(name, schedule=schedule)
                 policy.reset(env)
                 _record(stats, finish_episode(env, policy))
                 if progress:
@@ -177,7 +191,7 @@ def _episode_worker(context: tuple) -> Callable[[int], Episode]:
     """One process's env and policy (built once), running episode ``e`` with seed ``seed + e``."""
     model, common, name, seed = context
     env = AssemblyEnv(model, **common)
-    policy = _mdp_policy() if name == "mdp" else make_policy(name, seed)
+    policy = _mdp_policy() if registry.spec(name).mdp else make_policy(name, seed)
 
     def episode(e: int) -> Episode:
         return run_episode(env, policy, seed=seed + e)

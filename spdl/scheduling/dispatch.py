@@ -1,6 +1,7 @@
 """The offline dispatcher: a dispatching rule run to the end on the simulator, with fixed durations.
 
-The rules are :mod:`spdl.scheduling.rules` (greedy — the paper's —, ect, random);
+The rules are those of :mod:`spdl.registry` (built in: :mod:`spdl.scheduling.rules`' greedy — the
+paper's —, ect, random);
 the rules of execution are the simulator's (:mod:`spdl.semantics.simulator`),
 with every duration fixed to the statistic (``mean`` by default). A decision is
 taken whenever one is possible; otherwise the clock moves to the next event.
@@ -16,17 +17,25 @@ Deadlines are not planned for (a rule can miss one; ``spdl verify`` says so).
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from spdl import ir
 from spdl.diagnostics import Diagnostic, SpdlError
-from spdl.scheduling.rules import RULES, make_rule, play
+from spdl.registry import is_rule, make_rule, rules
+from spdl.scheduling.rules import play
 from spdl.scheduling.schedule import Schedule
 from spdl.semantics.instance import Instance
 from spdl.semantics.simulator import Simulator
 from spdl.semantics.timing import Timing
 
-METHODS = tuple(RULES)
+
+def __getattr__(name: str) -> Any:
+    """``METHODS``: the dispatching rules, read from the registry when asked for (a rule registered later is one)."""
+    if name == "METHODS":
+        return tuple(rules())
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class DispatchError(SpdlError):
@@ -48,8 +57,8 @@ def dispatch(model: ir.Model, method: str = "ect", timing: Timing | None = None,
     """A schedule from one of the dispatching rules; raises :class:`DispatchError` if it deadlocks.
 
     The duration statistic is ``duration``, else ``timing``'s or ``instance``'s, else ``mean``."""
-    if method not in RULES:
-        raise ValueError(f"unknown dispatch method {method!r}; use one of {', '.join(METHODS)}")
+    if not is_rule(method):
+        raise ValueError(f"unknown dispatch method {method!r}; use one of {', '.join(rules())}")
     if window is not None and window < 1:
         raise ValueError("the visible window must hold at least one job")
     statistic = duration or (timing.statistic if timing is not None else

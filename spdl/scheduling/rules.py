@@ -1,5 +1,10 @@
 """The dispatching rules: greedy (the paper's), earliest completion time, random — defined once.
 
+Each is registered once, by name, in :mod:`spdl.registry` (``register_rule("ect",
+"spdl.scheduling.rules:ECTRule", ...)``), which makes it a solve method, an env policy and a
+policy of ``spdl simulate`` and ``spdl execute``; look rules up there (:func:`spdl.registry.make_rule`).
+A rule is a class instantiated without arguments; ``reset(seed)`` seeds it.
+
 A rule looks at a :class:`~spdl.semantics.simulator.Simulator` at a decision point
 and picks a visible job and one of its options, or waits. It sees what an
 online scheduler sees: the visible queue, the robots that may be committed now,
@@ -171,17 +176,3 @@ def _claim(sim: Simulator, j: int, o: Option, start: int, free: list[int], loc: 
             loc[r] = end_loc
         bits |= 1 << r
     return bits
-
-
-RULES: dict[str, Callable[[int | None], Rule]] = {
-    "greedy": lambda seed: GreedyRule(),
-    "ect": lambda seed: ECTRule(),
-    "random": lambda seed: RandomRule(seed),
-}
-
-
-def make_rule(name: str, seed: int | None = None) -> Rule:
-    try:
-        return RULES[name](seed)
-    except KeyError:
-        raise ValueError(f"unknown dispatching rule {name!r}; use one of {', '.join(RULES)}") from None

@@ -56,8 +56,9 @@ def test_simulate_table(capsys):
     code, out, err = run(capsys, "simulate", PAPER, "-p", "greedy", "-p", "ect", "-n", "3", "--query", "step")
     assert code == 0, err
     header = out.splitlines()[1].split()
-    assert header == ["policy", "episodes", "mean", "std", "min", "p5", "p50", "p95", "max"]
+    assert header == ["policy", "commit", "episodes", "mean", "std", "min", "p5", "p50", "p95", "max"]
     assert out.splitlines()[0].startswith("makespan [step] over 3 episodes of paper_rl")
+    assert [line.split()[:2] for line in out.splitlines()[3:5]] == [["greedy", "idle"], ["ect", "idle"]]
 
 
 def test_simulate_cpsat_replay(capsys):
@@ -65,9 +66,10 @@ def test_simulate_cpsat_replay(capsys):
                          "--durations", "mean", "--time-limit", "2", "--format", "json")
     assert code == 0, err
     (stats,) = json.loads(out)["policies"]
-    assert stats["makespans"] == [43.0, 43.0]
+    assert stats["makespans"] == [43.0, 43.0] and stats["commit"] == "early"
 
 
-@pytest.mark.parametrize("argv", [["-p", "nope"], ["--durations", "median"], ["-n", "0"]])
+@pytest.mark.parametrize("argv", [["-p", "nope"], ["--durations", "median"], ["-n", "0"], ["--commit", "later"],
+                                  ["-p", "mdp", "--commit", "early"], ["-p", "replay"]])
 def test_simulate_usage_errors(capsys, argv):
     assert run(capsys, "simulate", PAPER, *argv)[0] == 2
