@@ -185,3 +185,14 @@ def test_on_deterministic_models_the_replayed_makespan_is_the_schedules(capsys, 
     assert stats["commit"] == "early" and stats["optimal"] == stats["solves"] == 1
     assert solved["status"] == "optimal"
     assert stats["makespans"] == [solved["makespan"]] * 2
+
+
+def test_the_rules_registrations_make_no_import_cycle(monkeypatch):
+    # the registry names rules as "module:attr"; counted as import edges, they close no cycle
+    from tests import test_imports
+
+    monkeypatch.setattr(test_imports, "REGISTRATIONS", test_imports.REGISTRATIONS | {"register_rule"})
+    edges = test_imports._graph()
+    assert "spdl.scheduling.rules" in edges["spdl.registry"]
+    assert "spdl.registry" in edges["spdl.scheduling.dispatch"] and "spdl.registry" in edges["spdl.gym.simulate"]
+    assert not {frozenset(c) for c in test_imports._cycles(edges)} - test_imports.KNOWN_CYCLES
