@@ -195,4 +195,7 @@ def test_the_rules_registrations_make_no_import_cycle(monkeypatch):
     edges = test_imports._graph()
     assert "spdl.scheduling.rules" in edges["spdl.registry"]
     assert "spdl.registry" in edges["spdl.scheduling.dispatch"] and "spdl.registry" in edges["spdl.gym.simulate"]
-    assert not {frozenset(c) for c in test_imports._cycles(edges)} - test_imports.KNOWN_CYCLES
+    # (cycles elsewhere are tests/test_imports.py's to report)
+    assert not [c for c in test_imports._cycles(edges) if "spdl.registry" in c]
+    edges["spdl.scheduling.rules"].add("spdl.registry")  # the test can fail: a rule reading the registry back
+    assert [c for c in test_imports._cycles(edges) if "spdl.registry" in c]
