@@ -1,23 +1,48 @@
 """The CP-SAT backend: the IR as a CpModel, solved, mapped back to a :class:`~spdl.scheduling.schedule.Schedule`.
 
 A package of its own beside :mod:`spdl.gym` and :mod:`spdl.mdp` (not under :mod:`spdl.backends`, whose
-registry would run first and, through the gym target, import this package back). What callers use:
-:func:`solve`, :func:`explain`, :func:`compile_model`, :class:`Options`, :class:`Budget`, :class:`Progress`.
+registry would run first and, through the gym target, import this package back), in the manner of
+PyJobShop's ``solvers/ortools/``:
+
+* :mod:`~spdl.cpsat.variables` — the variables, the horizon and the hint;
+* :mod:`~spdl.cpsat.constraints` — one method per rule of the shared semantics;
+* :mod:`~spdl.cpsat.objective` — the criteria's expressions and their values from a schedule;
+* :mod:`~spdl.cpsat.model` — :func:`compile_model`: refusals, warm start, variables, rules, objectives, hint;
+* :mod:`~spdl.cpsat.driver` — the one solver driver (parameters, solution callback, progress, reading back),
+  shared by :func:`solve`, :func:`explain` and the replanner (:mod:`spdl.execution.plan`);
+* :mod:`~spdl.cpsat.search` — :func:`solve`: how the budget is spent (routes search beside CP-SAT, stages);
+* :mod:`~spdl.cpsat.conflicts` — :func:`explain`: an infeasible model's conflicting declarations.
+
+Encoding (docs/backends/cpsat.md has the full account):
+
+* a job ``j`` has start ``S``, duration ``D`` and end ``E = S + D``; a boolean per
+  plan, exactly one true; per (plan, operation, eligible robot) a boolean, exactly
+  one robot per operation of the chosen plan, a robot at most once per plan;
+* ``D`` is the maximum of the chosen operations' durations (``add_max_equality``):
+  all robots of a plan start together and are released together;
+* per robot an optional interval per job it may do, present iff it is assigned;
+  no-overlap per robot, and where travel or continuity matter a circuit over the
+  robot's jobs (plus its start node) whose arcs carry ``S_next >= E_prev + travel``;
+* precedence ``S_b >= E_a``; continuity (A -> B, op): the robot doing ``op`` in A
+  does it in B and the circuit arc A -> B is taken (nothing in between);
+* release times, deadlines and energy budgets, each deadline/budget/continuity
+  guarded by an assumption literal so an infeasible model is explained by the
+  declarations in conflict;
+* the redundant load bound ``sum of assigned durations <= |robots| * makespan``;
+* a warm start from the earliest-completion-time dispatcher hints every variable (a job shop's solve
+  drops the hint: it slows the proof). The horizon is the warm start's makespan only for a makespan
+  objective where a robot travels and the warm start keeps every rule; otherwise (no robot travels, a
+  deadline broken, another criterion, no warm start) it is the safe sum of the jobs' longest durations
+  (plus, where robots travel, their longest travel): CP-SAT proves job shops faster in those wider domains.
 """
 
-from spdl.cpsat.solver import (
-    Budget,
-    Compiled,
-    Group,
-    Options,
-    Progress,
-    compile_model,
-    explain,
-    hint,
-    objective_value,
-    solution_jobs,
-    solve,
-)
+from spdl.cpsat.conflicts import explain
+from spdl.cpsat.driver import Driver, solution_jobs
+from spdl.cpsat.model import compile_model
+from spdl.cpsat.objective import objective_value
+from spdl.cpsat.options import Budget, Options, Progress
+from spdl.cpsat.search import solve
+from spdl.cpsat.variables import Compiled, Group, hint
 
-__all__ = ["Budget", "Compiled", "Group", "Options", "Progress", "compile_model", "explain", "hint",
+__all__ = ["Budget", "Compiled", "Driver", "Group", "Options", "Progress", "compile_model", "explain", "hint",
            "objective_value", "solution_jobs", "solve"]

@@ -131,8 +131,9 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
     from spdl.semantics.instance import Instance
 
     started = time.perf_counter()
-    options = cpsat.Options(time_limit=WALL_FACTOR * budget + 1.0, workers=1, seed=seed, duration=statistic,
-                            objective=["makespan"], improve_seconds=0.0, hint=hint)
+    wall = WALL_FACTOR * budget + 1.0
+    options = cpsat.Options(time_limit=wall, workers=1, seed=seed, duration=statistic, objective=["makespan"],
+                            improve_seconds=0.0, hint=hint)
     instance = Instance(model, statistic)
     compiled = cpsat.compile_model(model, options, instance=instance)
     warm = compiled.warm if compiled.warm is not None and not verify(model, compiled.warm) else None
@@ -141,23 +142,17 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
                          duration=statistic, time=0.0)
         return Planned(empty, time.perf_counter() - started, "optimal")
     if route_steps > 0 and warm is not None:
-        routed = improve_routes(model, warm, WALL_FACTOR * budget + 1.0, seed, instance=instance,
-                                steps=route_steps)
+        routed = improve_routes(model, warm, wall, seed, instance=instance, steps=route_steps)
         if routed is not warm and not verify(model, routed):
             warm = routed.model_copy(update={"method": "cpsat"})
             compiled.cp.clear_hints()
             cpsat.hint(compiled, warm)
-    assert compiled.makespan is not None  # (a compiled model has its makespan variable)
-    compiled.cp.minimize(compiled.makespan)
-    solver = cp_model.CpSolver()
-    solver.parameters.num_workers = 1
-    solver.parameters.random_seed = seed
-    solver.parameters.max_deterministic_time = budget
-    solver.parameters.max_time_in_seconds = WALL_FACTOR * budget + 1.0
-    solver.parameters.cp_model_probing_level = 0
-    code = solver.solve(compiled.cp)
+    driver = cpsat.Driver(compiled, options, cpsat.Budget(wall))
+    driver.minimize("makespan")
+    solver = driver.solver(wall, deterministic=budget)
+    code = driver.run(solver)
     if code in (cp_model.OPTIMAL, cp_model.FEASIBLE):
-        schedule = _read(compiled, solver, statistic)
+        schedule = _read(driver, solver)
         status = "optimal" if code == cp_model.OPTIMAL else "feasible"
         if warm is None or schedule.makespan < warm.makespan:  # type: ignore[operator]
             return Planned(schedule, time.perf_counter() - started, status)
@@ -172,11 +167,7 @@ def plan(model: ir.Model, statistic: str = "mean", budget: float = 1.0, seed: in
     return Planned(warm.model_copy(update={"method": "cpsat"}), time.perf_counter() - started, "hint")
 
 
-def _read(c, solver, statistic: str) -> Schedule:
-    """The solution as a schedule (every job's plan, robots, start and end)."""
-    from spdl.cpsat import solution_jobs
-
-    entries = solution_jobs(c, solver)
-    makespan = max((e.end for e in entries), default=0.0)
-    return Schedule(status="feasible", objective=makespan, makespan=makespan, tick=c.timing.tick, jobs=entries,
-                    method="cpsat", duration=statistic)
+def _read(driver, solver) -> Schedule:
+    """The solution as a schedule (every job's plan, robots, start and end), its makespan the objective."""
+    solution = driver.read(solver)
+    return driver.schedule(solution, objective=solution["makespan"])

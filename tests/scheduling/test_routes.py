@@ -65,10 +65,10 @@ def test_the_map_draws_every_robots_route(tmp_path):
 
 def test_large_models_skip_the_cpsat_model(monkeypatch):
     from spdl import cpsat
-    from spdl.cpsat import solver
+    from spdl.cpsat import search
     from spdl.semantics.scenario import get_scenario, sample_project
 
-    monkeypatch.setattr(solver, "LEAN_ABOVE", 10)
+    monkeypatch.setattr(search, "LEAN_ABOVE", 10)
     model = spdl.load(Path(__file__).resolve().parents[2] / "examples" / "paper_rl.spd")
     project = sample_project(model, get_scenario(model).model_copy(update={"jobs": 30}), seed=1)
     schedule = cpsat.solve(project, cpsat.Options(time_limit=1.0, workers=1))
