@@ -1,6 +1,9 @@
 """How long the command line takes to start: the wall time of short commands, and where an import spends it.
 
-    python bench/startup.py [--repeat 15]
+    python bench/startup.py [--repeat 15] [--before DIR]
+
+``--before DIR`` times a second source tree too (e.g. ``git archive COMMIT | tar -x -C DIR``: the same commands
+with ``PYTHONPATH=DIR``), alternating the two trees run by run, so both see the same machine load.
 
 Each command runs ``--repeat`` times in a fresh interpreter (the console script, as a user or an editor calls it);
 the median and the fastest run are printed. Then ``python -X importtime`` of ``spdl check`` lists the modules
@@ -35,20 +38,35 @@ def spdl_command() -> list[str]:
     return [str(script)] if script.exists() else [shutil.which("spdl") or "spdl"]
 
 
-def timed(argv: list[str], repeat: int) -> list[float]:
-    seconds = []
+def environment(tree: Path | None) -> dict[str, str]:
+    """The environment a run sees: this checkout, or ``tree`` first on the path."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = str(tree) + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return env
+
+
+def run_once(argv: list[str], tree: Path | None = None) -> float:
+    start = time.perf_counter()
+    subprocess.run(spdl_command() + argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False,
+                   env=environment(tree))
+    return time.perf_counter() - start
+
+
+def timed(argv: list[str], repeat: int, trees: list[Path | None]) -> list[list[float]]:
+    """Seconds of each run of ``spdl argv``, per tree; the trees take turns, so load hits them alike."""
+    seconds: list[list[float]] = [[] for _ in trees]
     for _ in range(repeat):
-        start = time.perf_counter()
-        subprocess.run(spdl_command() + argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False)
-        seconds.append(time.perf_counter() - start)
+        for i, tree in enumerate(trees):
+            seconds[i].append(run_once(argv, tree))
     return seconds
 
 
-def import_table(argv: list[str], top: int) -> list[tuple[int, str]]:
+def import_table(argv: list[str], top: int, tree: Path | None = None) -> list[tuple[int, str]]:
     """``(cumulative microseconds, module)`` of the costliest top-level imports of running ``spdl argv``."""
     code = f"import sys; from spdl.cli import main; sys.argv = ['spdl', *{argv!r}]; main(sys.argv[1:])"
     done = subprocess.run([sys.executable, "-X", "importtime", "-c", code], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}, check=False)
+                          env={**environment(tree), "PYTHONDONTWRITEBYTECODE": "1"}, cwd=tree or ROOT, check=False)
     rows = []
     for line in done.stderr.splitlines():
         if not line.startswith("import time:") or "cumulative" in line:
@@ -64,16 +82,24 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--repeat", type=int, default=15, help="runs of each command (default 15)")
     parser.add_argument("--top", type=int, default=12, help="rows of the import table (default 12)")
+    parser.add_argument("--before", type=Path, metavar="DIR", help="also time this source tree (the old code)")
     args = parser.parse_args()
-    timed(["--version"], 2)  # the bytecode cache and the disk cache, before the clock counts
-    print(f"{'command':44} {'median s':>9} {'fastest s':>10} {'goal s':>7}")
+    trees: list[Path | None] = [None] if args.before is None else [args.before.resolve(), None]
+    labels = ["now"] if args.before is None else ["before", "after"]
+    for tree in trees:  # the bytecode caches and the disk cache (and the parser's cache), before the clock counts
+        for argv, _goal in COMMANDS.values():
+            run_once(argv, tree)
+    print(f"{'command':44} {'tree':>6} {'median s':>9} {'fastest s':>10} {'goal s':>7}")
     for name, (argv, goal) in COMMANDS.items():
-        seconds = timed(argv, args.repeat)
         goal_text = f"{goal:.2f}" if goal is not None else "-"
-        print(f"{name:44} {statistics.median(seconds):9.3f} {min(seconds):10.3f} {goal_text:>7}")
-    print(f"\npython -X importtime, `spdl check {EXAMPLE.relative_to(ROOT)}`: the costliest imports (cumulative)")
-    for micros, module in import_table(["check", str(EXAMPLE)], args.top):
-        print(f"  {micros / 1000:8.1f} ms  {module}")
+        for label, seconds in zip(labels, timed(argv, args.repeat, trees), strict=True):
+            print(f"{name:44} {label:>6} {statistics.median(seconds):9.3f} {min(seconds):10.3f} {goal_text:>7}")
+    check = ["check", str(EXAMPLE)]
+    for label, tree in zip(labels, trees, strict=True):
+        print(f"\npython -X importtime, `spdl check {EXAMPLE.relative_to(ROOT)}` ({label}): the costliest imports "
+              "(cumulative)")
+        for micros, module in import_table(check, args.top, tree):
+            print(f"  {micros / 1000:8.1f} ms  {module}")
 
 
 if __name__ == "__main__":

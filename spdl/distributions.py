@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from statistics import NormalDist
 from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Final, Literal, Self, TypeAlias, Union
 
-import numpy as np
 from pydantic import (
     BaseModel,
     ConfigDict,
@@ -32,6 +31,9 @@ from pydantic import (
     WrapSerializer,
     WrapValidator,
 )
+
+if TYPE_CHECKING:  # numpy loads only to sample (the front end and `spdl check` never do)
+    import numpy as np
 
 #: what a parameter is: a time (a unit after the call applies to it), a probability in [0, 1], or a plain number
 TIME: Final = "time"
@@ -405,6 +407,8 @@ class Discrete(BaseDistribution):
         return max(self.values)
 
     def sample(self, rng: np.random.Generator) -> float:
+        import numpy as np
+
         p = np.asarray(self.probabilities, dtype=float)
         return float(self.values[int(rng.choice(len(self.values), p=p / p.sum()))])
 

@@ -57,6 +57,12 @@ from spdl.diagnostics import SpdlError
 #: the command groups (modules of this package), in the order ``spdl --help`` lists their commands; imported when
 #: the parser is built, so ``spdl --version`` imports none of them
 GROUPS = ("check", "compile", "solve", "simulate", "execute", "sweep", "mdp", "lsp")
+#: which group adds each command: a command line naming one builds only that group's parser (`spdl check` loads no
+#: backend for `solve --method`'s help). A command missing here, or in the wrong group, is found by building them
+#: all (slower, never wrong); tests/test_startup.py keeps this table equal to what the groups add.
+COMMAND_GROUPS = {"check": "check", "fmt": "check", "schema": "check", "graph": "check", "compile": "compile",
+                  "solve": "solve", "verify": "solve", "import": "solve", "simulate": "simulate",
+                  "execute": "execute", "sweep": "sweep", "mdp": "mdp", "lsp": "lsp"}
 
 _INVALID_CHOICE = re.compile(r"argument (?P<what>[^:]+): invalid choice: '(?P<given>[^']*)' \(choose from (?P<choices>.*)\)")
 
@@ -118,7 +124,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {text}\n(see `{self.prog} --help`)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line's parser; with ``only`` (a command), one whose subparsers are only those of that
+    command's group (the same parser for that command, without importing what the other groups list)."""
     parser = _Parser(
         prog="spdl",
         description="Check, format, compile and schedule .spd models of multi-robot assembly problems.",
@@ -151,8 +159,27 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     for group in GROUPS:
-        importlib.import_module(f"spdl.cli.{group}").add_commands(command)
+        if only is None or COMMAND_GROUPS.get(only) == group:
+            importlib.import_module(f"spdl.cli.{group}").add_commands(command)
+    if only is not None and only not in sub.choices:
+        return build_parser()
     return parser
+
+
+def _command_named(argv: list[str]) -> str | None:
+    """The command ``argv`` runs when it names a known one before anything but ``--color``; else ``None`` (the
+    top-level ``--help``, an unknown command, ...: those need every group's parser)."""
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--color":
+            i += 2
+            continue
+        if arg.startswith("--color="):
+            i += 1
+            continue
+        return arg if arg in COMMAND_GROUPS else None
+    return None
 
 
 # ------------------------------------------------------------------- main
@@ -171,7 +198,7 @@ def _main(argv: list[str]) -> int:
     if argv == ["--version"]:  # answered before any command module loads (an editor or a hook asks often)
         print(f"spdl {__version__}")
         return EXIT_OK
-    parser = build_parser()
+    parser = build_parser(_command_named(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit:  # --help, --version, --list, usage errors

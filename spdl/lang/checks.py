@@ -8,13 +8,11 @@ from __future__ import annotations
 
 import contextlib
 
-import networkx as nx
-
 from spdl import ir
 from spdl.diagnostics import Diagnostic, Severity
 from spdl.lang.limits import tick_range_problems
 from spdl.semantics.timing import Timing
-from spdl.structure import _matching_size, eligible_robots, plan_staffable, precedence_graph
+from spdl.structure import _matching_size, eligible_robots, plan_staffable, precedence, precedence_graph
 
 
 class Checker:
@@ -26,7 +24,7 @@ class Checker:
         return self.m.span_of(*key)
 
     def run(self) -> list[Diagnostic]:
-        self.graph = precedence_graph(self.m)
+        self.graph = precedence(self.m)
         self._cycles()
         # times that overflow the integer backends: found here, not as a crash in a solver
         self.out += tick_range_problems(self.m)
@@ -42,12 +40,19 @@ class Checker:
         return self.out
 
     def _cycles(self) -> None:
-        for component in nx.strongly_connected_components(self.graph):
+        """E401 for each cycle. An acyclic graph (nearly every model) needs no networkx; a cyclic one is
+        handed to it, whose search picks the cycle each diagnostic shows."""
+        if self.graph.topological_order() is not None:
+            return
+        import networkx as nx
+
+        graph = precedence_graph(self.m)
+        for component in nx.strongly_connected_components(graph):
             if len(component) == 1:
                 (node,) = component
-                if not self.graph.has_edge(node, node):
+                if not graph.has_edge(node, node):
                     continue
-            sub = self.graph.subgraph(component)
+            sub = graph.subgraph(component)
             start = min(component, key=lambda n: (self.span("job", n).line if self.span("job", n) else 0, n))
             cycle = nx.find_cycle(sub, source=start)
             path = [u for u, _ in cycle] + [cycle[0][0]]
@@ -137,17 +142,14 @@ class Checker:
             if job.kind == "move" and job.component:
                 movers.setdefault(job.component, []).append(job.name)
         joints = {j.name: j for j in self.m.joints}
-        try:
-            acyclic = nx.is_directed_acyclic_graph(self.graph)
-        except nx.NetworkXException:
-            acyclic = False
+        acyclic = self.graph.topological_order() is not None
         for job in self.m.jobs:
             if job.kind != "affix" or job.joint not in joints:
                 continue
             preds = set(self.graph.predecessors(job.name))
             for component in joints[job.joint].components:
                 for mover in movers.get(component, []):
-                    if mover in preds or (acyclic and nx.has_path(self.graph, mover, job.name)):
+                    if mover in preds or (acyclic and self.graph.reaches(mover, job.name)):
                         continue
                     self.out.append(
                         Diagnostic("W002", f"affix job `{job.name}` is not preceded by `{mover}`, which moves its component `{component}`",
@@ -199,8 +201,9 @@ def earliest_finishes(model: ir.Model, timing: Timing | None = None) -> dict[str
     travel rounded up per leg is at least the direct leg rounded up). Robots are never shared, so the bound
     is never above the true earliest end (tests/lang/test_deadline_bound.py checks it against CP-SAT on random models)."""
     timing = timing or Timing(model)
-    graph = precedence_graph(model)
-    if not nx.is_directed_acyclic_graph(graph):
+    graph = precedence(model)
+    order = graph.topological_order()
+    if order is None:
         return {}
     done = set(model.state.jobs_done)
     jobs = {j.name: j for j in model.jobs if j.name not in done}
@@ -214,7 +217,7 @@ def earliest_finishes(model: ir.Model, timing: Timing | None = None) -> dict[str
     exact_travel = not model.distances
     cache: dict = {}
     out: dict[str, tuple[int, list[str]]] = {}
-    for name in nx.topological_sort(graph):
+    for name in order:
         job = jobs.get(name)
         if job is None:
             continue

@@ -65,15 +65,96 @@ def grammar_path() -> Path:
     raise FileNotFoundError("spd.lark not found next to the package nor in grammar/")
 
 
+#: how the parser is built (part of the cache key)
+_LARK_OPTIONS: dict[str, Any] = {"parser": "lalr", "lexer": "contextual", "propagate_positions": True,
+                                 "maybe_placeholders": True}
+#: where the built parser is cached; empty: no cache (the default is the user's cache folder, see _cache_folder)
+CACHE_VARIABLE = "SPDL_CACHE_DIR"
+
+
 @functools.cache
 def _lark() -> Lark:
-    return Lark(
-        grammar_path().read_text(encoding="utf-8"),
-        parser="lalr",
-        lexer="contextual",
-        propagate_positions=True,
-        maybe_placeholders=True,
-    )
+    """The parser. Building its LALR tables from the grammar takes ~0.15 s, most of a ``spdl check``; so the
+    built parser is cached in the user's cache folder, keyed by the grammar, the options and the Lark and
+    Python versions, and a later start loads it (~15 ms). Any problem with the cache means building anew."""
+    grammar = grammar_path().read_text(encoding="utf-8")
+    path = _cache_path(grammar)
+    cached = _load_cached(path) if path is not None else None
+    if cached is not None:
+        return cached
+    built = Lark(grammar, **_LARK_OPTIONS)
+    if path is not None:
+        _save_cached(built, path)
+    return built
+
+
+def _cache_folder() -> Path | None:
+    """``$SPDL_CACHE_DIR`` (empty: none), else the platform's per-user cache folder, with ``spdl`` below it."""
+    chosen = os.environ.get(CACHE_VARIABLE)
+    if chosen is not None:
+        return Path(chosen) if chosen else None
+    if os.name == "nt":
+        base = os.environ.get("LOCALAPPDATA")
+        return Path(base) / "spdl" / "Cache" if base else None
+    base = os.environ.get("XDG_CACHE_HOME") or ""
+    if not os.path.isabs(base):  # the XDG rule: a relative value is ignored
+        home = os.path.expanduser("~")
+        if home == "~":
+            return None
+        base = os.path.join(home, ".cache")
+    return Path(base) / "spdl"
+
+
+def _cache_path(grammar: str) -> Path | None:
+    import hashlib
+    import sys
+
+    import lark
+
+    folder = _cache_folder()
+    if folder is None:
+        return None
+    key = "\0".join([grammar, repr(sorted(_LARK_OPTIONS.items())), lark.__version__, sys.version])
+    return folder / f"parser-{hashlib.sha256(key.encode('utf-8')).hexdigest()[:32]}.lark"
+
+
+def _load_cached(path: Path) -> Lark | None:
+    """The parser saved at ``path``, or ``None``. It is a pickle, so it is read only when it is a regular file
+    of this user's that nobody else may write (as Python treats its own bytecode cache)."""
+    import stat
+
+    try:
+        with open(path, "rb") as file:
+            info = os.fstat(file.fileno())
+            if not stat.S_ISREG(info.st_mode) or info.st_mode & 0o022:
+                return None
+            if hasattr(os, "getuid") and info.st_uid != os.getuid():
+                return None
+            return Lark.load(file)
+    except Exception:  # missing, unreadable, truncated, from another Lark: build anew
+        return None
+
+
+def _save_cached(parser: Lark, path: Path) -> None:
+    """Write the built parser atomically (a temporary file in the same folder, then renamed over): a start
+    running beside this one reads the old file or the whole new one, never half of it. Failures are ignored."""
+    import tempfile
+
+    temporary = None
+    try:
+        path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile("wb", dir=path.parent, prefix=".parser-", suffix=".tmp",
+                                         delete=False) as file:  # created 0600
+            temporary = file.name
+            parser.save(file)
+        os.replace(temporary, path)
+        temporary = None
+    except Exception:
+        pass
+    finally:
+        if temporary is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(temporary)
 
 
 def keywords() -> list[str]:
