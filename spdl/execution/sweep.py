@@ -93,6 +93,32 @@ def design_points(defines: list[str]) -> list[dict[str, str]]:
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
+@dataclass(frozen=True)
+class SweepOptions:
+    """What each design point runs (``spdl sweep``'s options, :func:`spdl.sweep`'s ``options``): solved by
+    ``method``, or with ``execute`` executed under that policy for ``episodes`` episodes."""
+
+    method: str = "cpsat"
+    #: seconds per solve; executing, the initial plan's budget
+    time_limit: float = 5.0
+    duration: str = "mean"
+    #: execute this policy instead of solving
+    execute: str | None = None
+    episodes: int = 20
+    seed: int = 0
+    #: executing, the replans' budget (deterministic seconds each)
+    replan_time: float = 0.5
+
+    def spec(self, text: str, filename: str) -> SweepSpec:
+        """The spec the workers run on ``text`` (as ``spdl sweep`` builds it from its options)."""
+        from spdl.execution.execute import ExecuteOptions
+
+        return SweepSpec(text, filename, method=self.method, time_limit=self.time_limit, duration=self.duration,
+                         execute=self.execute, episodes=self.episodes, seed=self.seed,
+                         options=ExecuteOptions(duration=self.duration, plan_time=self.time_limit,
+                                                replan_time=self.replan_time))
+
+
 @dataclass
 class SweepSpec:
     """What every point does (shipped to the workers)."""
@@ -140,25 +166,19 @@ class Point:
 def schedule_costs(model, schedule) -> tuple[float, float]:
     """``(travel time, energy)`` of ``schedule``: each robot's jobs in start order from its start location;
     energy = operations + travel (model units)."""
-    from spdl.scheduling.schedule import operation_keys
+    from spdl.scheduling.schedule import operation_of
     from spdl.semantics.instance import Instance
 
     instance = Instance(model, schedule.duration, tick=schedule.tick)
     specs = {s.name: s for s in instance.jobs}
-    per_robot: dict[str, list[tuple[float, float, str, str]]] = {}
-    for entry in schedule.jobs:
-        plan = next(p for p in specs[entry.job].plans if p.name == entry.plan)
-        keys = operation_keys([op.operation for op in plan.operations])
-        for key, op in zip(keys, plan.operations, strict=True):
-            per_robot.setdefault(entry.robots[key], []).append((entry.start, entry.end, entry.job, op.operation))
     travel, energy = 0, 0.0
-    for robot, work in per_robot.items():
+    for robot, work in schedule.robot_walk().items():
         start = instance.robots[instance.robot_index[robot]]
         where = start.location
-        for _, _, job, operation in sorted(work):
-            spec = specs[job]
+        for entry, key in work:
+            spec = specs[entry.job]
             travel += instance.travel(start.index, where, spec.start)
-            energy += instance.energy(start.index, operation, where, spec)
+            energy += instance.energy(start.index, operation_of(key), where, spec)
             if spec.end != instance.locations.none:
                 where = spec.end
     return travel * instance.tick, energy
