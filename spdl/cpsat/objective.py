@@ -33,16 +33,12 @@ def objective_value(model: ir.Model, schedule: Schedule, criterion: str, instanc
         weights = {j.name: j.weight for j in model.jobs}
         return sum(weights[e.job] * e.end for e in schedule.jobs)
     # travel: each robot's jobs in start order, from its start location
-    per_robot: dict[str, list] = {}
-    for e in schedule.jobs:
-        for robot in e.robots.values():
-            per_robot.setdefault(robot, []).append(e)
     specs = {s.name: s for s in instance.jobs}
     total = 0
-    for robot, entries in per_robot.items():
+    for robot, entries in schedule.robot_jobs().items():
         start = instance.robots[instance.robot_index[robot]]
         where = start.location
-        for e in sorted(entries, key=lambda e: (e.start, e.end)):
+        for e in entries:
             spec = specs[e.job]
             total += instance.travel(start.index, where, spec.start)
             if spec.end != instance.locations.none:

@@ -157,7 +157,6 @@ def hint(c: Compiled, warm: Schedule) -> None:
     """Hint every variable of ``c`` with the schedule ``warm`` (its plans, robots, times, sequences)."""
     cp, timing = c.cp, c.timing
     by_job = warm.by_job()
-    assigned_robots: dict[str, list[tuple[int, str]]] = {}
     for job in c.jobs:
         entry = by_job.get(job.name)
         if entry is None:
@@ -174,16 +173,15 @@ def hint(c: Compiled, warm: Schedule) -> None:
         for (jn, pn, k, r), y in c.assign.items():
             if jn == job.name:
                 cp.add_hint(y, (pn, k, r) in chosen)
-        for _, _, r in chosen:
-            assigned_robots.setdefault(r, []).append((s, job.name))
         working = {r for _, _, r in chosen}
         for (jn, r), u in c.presence.items():
             if jn == job.name:
                 cp.add_hint(u, r in working)
     assert c.makespan is not None and warm.makespan is not None  # (a compiled model; a verified warm start)
     cp.add_hint(c.makespan, timing.ticks(warm.makespan))
+    walk = warm.robot_jobs()
     for robot, info in c.arcs.items():
-        sequence = [name for _, name in sorted(assigned_robots.get(robot, []))]
+        sequence = [e.job for e in walk.get(robot, [])]
         taken = set()
         index = info["index"]
         nodes = [0] + [index[n] for n in sequence] + [0]

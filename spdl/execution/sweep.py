@@ -93,32 +93,6 @@ def design_points(defines: list[str]) -> list[dict[str, str]]:
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
-@dataclass(frozen=True)
-class SweepOptions:
-    """What each design point runs (``spdl sweep``'s options, :func:`spdl.sweep`'s ``options``): solved by
-    ``method``, or with ``execute`` executed under that policy for ``episodes`` episodes."""
-
-    method: str = "cpsat"
-    #: seconds per solve; executing, the initial plan's budget
-    time_limit: float = 5.0
-    duration: str = "mean"
-    #: execute this policy instead of solving
-    execute: str | None = None
-    episodes: int = 20
-    seed: int = 0
-    #: executing, the replans' budget (deterministic seconds each)
-    replan_time: float = 0.5
-
-    def spec(self, text: str, filename: str) -> SweepSpec:
-        """The spec the workers run on ``text`` (as ``spdl sweep`` builds it from its options)."""
-        from spdl.execution.execute import ExecuteOptions
-
-        return SweepSpec(text, filename, method=self.method, time_limit=self.time_limit, duration=self.duration,
-                         execute=self.execute, episodes=self.episodes, seed=self.seed,
-                         options=ExecuteOptions(duration=self.duration, plan_time=self.time_limit,
-                                                replan_time=self.replan_time))
-
-
 @dataclass
 class SweepSpec:
     """What every point does (shipped to the workers)."""

@@ -155,12 +155,13 @@ def _travel_bars(model: ir.Model, schedule: Schedule, rows: dict[str, list[Sched
     jobs = {j.name: j for j in model.jobs}
     locations = instance.locations
     bars = []
-    for robot, items in rows.items():
+    walk = schedule.robot_jobs()
+    for robot in rows:
         if robot not in instance.robot_index:
             continue
         start = instance.robots[instance.robot_index[robot]]
         where = start.location
-        for e in sorted(items, key=lambda e: (e.start, e.end)):
+        for e in walk.get(robot, []):
             job = jobs.get(e.job)
             if job is None:
                 continue
@@ -459,10 +460,7 @@ def map_figure(model: ir.Model, schedule: Schedule, *, title: str | None = None)
             "tab:cyan", "tab:gray"]
     handles = []
     legs: list[tuple[tuple[float, float], tuple[float, float]]] = []
-    by_robot: dict[str, list[ScheduledJob]] = {}
-    for e in schedule.jobs:
-        for robot in dict.fromkeys(e.robots.values()):
-            by_robot.setdefault(robot, []).append(e)
+    by_robot = schedule.robot_jobs()
     for i, robot in enumerate(r.name for r in instance.robot_objs):
         colour = cmap[i % len(cmap)]
         start = instance.robots[instance.robot_index[robot]]
@@ -470,7 +468,7 @@ def map_figure(model: ir.Model, schedule: Schedule, *, title: str | None = None)
         if where is not None:
             ax.plot(*where, marker="o", color=colour, markersize=8, markeredgecolor="black", zorder=4)
             seen.append(where)
-        for e in sorted(by_robot.get(robot, []), key=lambda e: (e.start, e.end)):
+        for e in by_robot.get(robot, []):
             spec = specs.get(e.job)
             if spec is None:
                 continue

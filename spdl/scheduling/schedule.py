@@ -15,7 +15,7 @@ fields, and the fields consistent with each other. Read files with
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from pydantic import AliasChoices, BaseModel, ConfigDict, Field, field_validator, model_validator
@@ -135,6 +135,16 @@ class Schedule(BaseModel):
     def by_job(self) -> dict[str, ScheduledJob]:
         return {j.job: j for j in self.jobs}
 
+    def robot_walk(self) -> dict[str, list[tuple[ScheduledJob, str]]]:
+        """Per robot, its jobs in start order with the operation key it does there (:func:`robot_walk`)."""
+        return robot_walk(self.jobs)
+
+    def robot_jobs(self) -> dict[str, list[ScheduledJob]]:
+        """Per robot, its jobs in start order, each once (a robot named for two operations of a job is an
+        error the checker reports; a chart or a cost counts the job once)."""
+        return {robot: [e for i, (e, _) in enumerate(items) if i == 0 or items[i - 1][0] is not e]
+                for robot, items in self.robot_walk().items()}
+
     @classmethod
     def read(cls, path: str | os.PathLike[str]) -> Schedule:
         """The schedule in ``path``; raises :class:`SpdlError` (E702) saying everything wrong with it."""
@@ -142,6 +152,24 @@ class Schedule(BaseModel):
         if schedule is None:
             raise SpdlError(diagnostics)
         return schedule
+
+
+def robot_walk(entries: Iterable[ScheduledJob]) -> dict[str, list[tuple[ScheduledJob, str]]]:
+    """Per robot (in order of first appearance), ``(entry, operation key)`` for every operation it does, in
+    start order (ties: the earlier end, then the job's name): the one walk over a robot's jobs, which the
+    checker, the travel objective, the sweep's costs, the Gantt chart and the map all follow."""
+    walk: dict[str, list[tuple[ScheduledJob, str]]] = {}
+    for entry in entries:
+        for key, robot in entry.robots.items():
+            walk.setdefault(robot, []).append((entry, key))
+    for items in walk.values():
+        items.sort(key=lambda item: (item[0].start, item[0].end, item[0].job))
+    return walk
+
+
+def operation_of(key: str) -> str:
+    """The operation of a key of ``ScheduledJob.robots`` (``hold#2`` → ``hold``), the inverse of :func:`operation_keys`."""
+    return key.partition("#")[0]
 
 
 def operation_keys(operations: list[str]) -> list[str]:

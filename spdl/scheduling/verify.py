@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from spdl import ir
 from spdl.scheduling.provenance import foreign_schedule
-from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys
+from spdl.scheduling.schedule import Schedule, ScheduledJob, operation_keys, operation_of, robot_walk
 from spdl.semantics.instance import Instance
 from spdl.structure import eligible_robots
 
@@ -140,13 +140,10 @@ class _Verifier:
                          [arc.source, arc.target], times=[a.end, b.start])
 
     def _robots(self, valid) -> None:
-        per_robot: dict[str, list[tuple[ScheduledJob, str]]] = {}
-        for e, plan, assigned in valid.values():
-            for op, robot in zip(plan.operations, assigned, strict=True):
-                per_robot.setdefault(robot, []).append((e, op.operation))
+        walk = robot_walk(e for e, _, _ in valid.values())
         self.sequences: dict[str, list[ScheduledJob]] = {}
-        for robot, items in per_robot.items():
-            items.sort(key=lambda x: (x[0].start, x[0].end))
+        for robot in dict.fromkeys(r for _, _, assigned in valid.values() for r in assigned):  # (plans' order)
+            items = walk[robot]
             sequence = [e for e, _ in items]
             self.sequences[robot] = sequence
             inst = self.instance
@@ -155,7 +152,8 @@ class _Verifier:
             where = start.location
             free = self.t(start.free)
             energy_used = 0.0
-            for (e, op) in items:
+            for e, key in items:
+                op = operation_of(key)
                 job = self.jobs[e.job]
                 target = inst.locations.id(job.start)
                 travel = self.t(inst.travel(r, where, target))
