@@ -6,7 +6,8 @@
 with ``PYTHONPATH=DIR``), alternating the two trees run by run, so both see the same machine load.
 
 Each command runs ``--repeat`` times in a fresh interpreter (the console script, as a user or an editor calls it);
-the median and the fastest run are printed. Then ``python -X importtime`` of ``spdl check`` lists the modules
+the median and the fastest wall time are printed, and the median CPU time (user + system: it moves less with
+the load). Then ``python -X importtime`` of ``spdl check`` lists the modules
 whose import (with what they import) costs the most. Machines here are noisy: compare medians of one run, and
 read the fastest run as what an idle machine gives.
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -46,20 +48,25 @@ def environment(tree: Path | None) -> dict[str, str]:
     return env
 
 
-def run_once(argv: list[str], tree: Path | None = None) -> float:
+def run_once(argv: list[str], tree: Path | None = None) -> tuple[float, float]:
+    """``(wall seconds, CPU seconds)`` of one run: the CPU time (user + system) counts only the command's own work,
+    so it moves less than the wall time when other processes share the machine."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run(spdl_command() + argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, check=False,
                    env=environment(tree))
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def timed(argv: list[str], repeat: int, trees: list[Path | None]) -> list[list[float]]:
-    """Seconds of each run of ``spdl argv``, per tree; the trees take turns, so load hits them alike."""
-    seconds: list[list[float]] = [[] for _ in trees]
+def timed(argv: list[str], repeat: int, trees: list[Path | None]) -> list[list[tuple[float, float]]]:
+    """Wall and CPU seconds of each run of ``spdl argv``, per tree; the trees take turns, so load hits them alike."""
+    runs: list[list[tuple[float, float]]] = [[] for _ in trees]
     for _ in range(repeat):
         for i, tree in enumerate(trees):
-            seconds[i].append(run_once(argv, tree))
-    return seconds
+            runs[i].append(run_once(argv, tree))
+    return runs
 
 
 def import_table(argv: list[str], top: int, tree: Path | None = None) -> list[tuple[int, str]]:
@@ -89,11 +96,15 @@ def main() -> None:
     for tree in trees:  # the bytecode caches and the disk cache (and the parser's cache), before the clock counts
         for argv, _goal in COMMANDS.values():
             run_once(argv, tree)
-    print(f"{'command':44} {'tree':>6} {'median s':>9} {'fastest s':>10} {'goal s':>7}")
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores\n")
+    print(f"{'command':44} {'tree':>6} {'median s':>9} {'fastest s':>10} {'CPU s':>6} {'goal s':>7}")
     for name, (argv, goal) in COMMANDS.items():
         goal_text = f"{goal:.2f}" if goal is not None else "-"
-        for label, seconds in zip(labels, timed(argv, args.repeat, trees), strict=True):
-            print(f"{name:44} {label:>6} {statistics.median(seconds):9.3f} {min(seconds):10.3f} {goal_text:>7}")
+        for label, runs in zip(labels, timed(argv, args.repeat, trees), strict=True):
+            wall = [w for w, _ in runs]
+            cpu = statistics.median(c for _, c in runs)
+            print(f"{name:44} {label:>6} {statistics.median(wall):9.3f} {min(wall):10.3f} {cpu:6.3f} {goal_text:>7}")
+    print(f"load average {os.getloadavg()[0]:.2f}")
     check = ["check", str(EXAMPLE)]
     for label, tree in zip(labels, trees, strict=True):
         print(f"\npython -X importtime, `spdl check {EXAMPLE.relative_to(ROOT)}` ({label}): the costliest imports "

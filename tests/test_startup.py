@@ -103,6 +103,20 @@ def test_usage_errors_read_as_with_the_whole_parser(capsys):
     assert "unknown command `chek`; did you mean `check`?" in capsys.readouterr().err
 
 
+def test_the_collector_is_paused_only_through_language_commands(monkeypatch):
+    import gc
+
+    import spdl.cli.check
+    import spdl.cli.solve
+
+    seen: list[tuple[str, bool]] = []
+    monkeypatch.setattr(spdl.cli.check, "cmd_check", lambda args: seen.append(("check", gc.isenabled())) or 0)
+    monkeypatch.setattr(spdl.cli.solve, "cmd_verify", lambda args: seen.append(("verify", gc.isenabled())) or 0)
+    assert spdl_cli.main(["check", str(EXAMPLE)]) == 0 and gc.isenabled()
+    assert spdl_cli.main(["verify", str(EXAMPLE), "s.json"]) == 0 and gc.isenabled()
+    assert seen == [("check", False), ("verify", True)]
+
+
 # ------------------------------------------------------------------ the cached parser
 @pytest.fixture
 def cache(tmp_path: Path, monkeypatch):

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import difflib
+import gc
 import importlib
 import os
 import re
@@ -211,7 +212,8 @@ def _main(argv: list[str]) -> int:
     if stdout is sys.__stdout__ and stdout is not None:
         sys.stdout = _GuardedStdout(stdout)  # type: ignore[assignment]
     try:
-        code = args.func(args)
+        with _collector_paused(args.command):
+            code = args.func(args)
         sys.stdout.flush()
         return code
     except (KeyboardInterrupt, BrokenPipeError):
@@ -236,6 +238,23 @@ def _main(argv: list[str]) -> int:
     finally:
         if isinstance(sys.stdout, _GuardedStdout):
             sys.stdout = stdout
+
+
+@contextlib.contextmanager
+def _collector_paused(command: str | None):
+    """The cyclic garbage collector paused through a language command (check, fmt, schema, graph): its imports
+    (pydantic building the IR's classes, Lark its lexers) allocate many objects that all stay alive, and the
+    collector's passes over them were a sixth of `spdl check`'s time. Their work is bounded by the source limits,
+    and the front end runs with the collector paused anyway (:func:`spdl.lang.parser.gc_paused`); the solving
+    commands run as before."""
+    if COMMAND_GROUPS.get(command or "") != "check" or not gc.isenabled():
+        yield
+        return
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.enable()
 
 
 class _GuardedStdout:
