@@ -30,8 +30,8 @@ from spdl.cli.execute import budget_arg
 
 
 def cmd_sweep(args) -> int:
-    from spdl.execution.execute import POLICIES, ExecuteOptions
-    from spdl.execution.sweep import SweepSpec, design_points, pareto, sweep
+    from spdl.execution.execute import POLICIES
+    from spdl.execution.sweep import SweepOptions, design_points, pareto, sweep
 
     vary = list(getattr(args, "define", None) or []) + list(args.vary or [])
     if not vary:
@@ -49,10 +49,9 @@ def cmd_sweep(args) -> int:
     if source.text is None:
         report(args, source.diagnostics, {})
         return EXIT_ERRORS
-    spec = SweepSpec(source.text, source.name, method=args.method, time_limit=args.time_limit, duration=args.duration,
-                     execute=args.execute, episodes=args.episodes, seed=args.seed,
-                     options=ExecuteOptions(duration=args.duration, plan_time=args.time_limit,
-                                            replan_time=args.replan_time))
+    spec = SweepOptions(method=args.method, time_limit=args.time_limit, duration=args.duration, execute=args.execute,
+                        episodes=args.episodes, seed=args.seed,
+                        replan_time=args.replan_time).spec(source.text, source.name)  # as spdl.sweep() builds it
     from spdl.execution.executor import PoolStartError, RayUnavailable
 
     try:
