@@ -1,7 +1,7 @@
 """spdl: a declarative language and compiler for multi-robot assembly problems.
 
 Every command is a function here: :func:`check`, :func:`compile`, :func:`solve`,
-:func:`verify`, :func:`simulate`, :func:`mdp` (see :mod:`spdl.api`). ``import spdl``
+:func:`verify`, :func:`simulate`, :func:`execute`, :func:`sweep`, :func:`mdp` (see :mod:`spdl.api`). ``import spdl``
 stays light: OR-Tools, Gymnasium and scipy load inside the functions that need them.
 """
 
@@ -17,8 +17,12 @@ __version__ = "0.1.0"
 #: command line's start (``spdl --version``) pay for none of pydantic, networkx, numpy or Lark
 _EXPORTS = {
     **dict.fromkeys(("ArgumentError", "Compilation", "InvalidScheduleError", "MdpResult", "StateError", "check",
-                     "compile", "compile_source", "load", "loads", "schema", "simulate", "solve", "validate",
-                     "verify"), "spdl.api"),
+                     "compile", "compile_source", "execute", "load", "loads", "schema", "simulate", "solve", "sweep",
+                     "validate", "verify"), "spdl.api"),
+    # the typed options of solve, execute and sweep (each passed through as one object)
+    "SolveOptions": "spdl.backends.base",
+    "ExecuteOptions": "spdl.execution.execute",
+    "SweepOptions": "spdl.execution.sweep",
     **dict.fromkeys(("Diagnostic", "Severity", "Span", "SpdlError"), "spdl.diagnostics"),
     "Model": "spdl.ir",
     "format_source": "spdl.lang.format",
@@ -35,15 +39,20 @@ if TYPE_CHECKING:
         check,
         compile,
         compile_source,
+        execute,
         load,
         loads,
         schema,
         simulate,
         solve,
+        sweep,
         validate,
         verify,
     )
+    from spdl.backends.base import SolveOptions
     from spdl.diagnostics import Diagnostic, Severity, Span, SpdlError
+    from spdl.execution.execute import ExecuteOptions
+    from spdl.execution.sweep import SweepOptions
     from spdl.ir import Model
     from spdl.lang.format import format_source
     from spdl.lang.unparse import dumps
@@ -80,17 +89,21 @@ __all__ = [
     "ArgumentError",
     "Compilation",
     "Diagnostic",
+    "ExecuteOptions",
     "InvalidScheduleError",
     "MdpResult",
     "Model",
     "Severity",
+    "SolveOptions",
     "Span",
     "SpdlError",
     "StateError",
+    "SweepOptions",
     "check",
     "compile",
     "compile_source",
     "dumps",
+    "execute",
     "format_source",
     "load",
     "loads",
@@ -98,6 +111,7 @@ __all__ = [
     "schema",
     "simulate",
     "solve",
+    "sweep",
     "validate",
     "verify",
     "__version__",

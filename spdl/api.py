@@ -8,7 +8,7 @@ and :func:`mdp` here; the CLI only parses arguments and prints.
 from __future__ import annotations
 
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -171,12 +171,24 @@ def _no_jobs_but_a_scenario(model: ir.Model) -> SpdlError:
              "`spdl.solve(project)` (`spdl.dumps(project)` writes it as .spd)")])
 
 
-def solve(model: ir.Model | str | os.PathLike[str], method: str = "cpsat", *, time_limit: float = 10,
-          workers: int = 2, seed: int = 0, duration: str = "mean", objective: list[str] | str | None = None,
-          state=None, on_solution: Callable[[float, float], None] | None = None,
+#: the keywords :func:`solve` takes for its method's options, and their defaults (given ``options``, none of them)
+_SOLVE_KEYWORDS = {"time_limit": 10.0, "workers": 2, "seed": 0, "duration": "mean", "objective": None,
+                   "on_solution": None, "on_progress": None}
+
+
+def solve(model: ir.Model | str | os.PathLike[str], method: str = "cpsat", options=None, *,
+          time_limit: float | None = None, workers: int | None = None, seed: int | None = None,
+          duration: str | None = None, objective: list[str] | str | None = None, state=None,
+          on_solution: Callable[[float, float], None] | None = None,
           on_progress: Callable[[Progress], None] | None = None):
     """A verified :class:`~spdl.scheduling.schedule.Schedule` of ``model`` by a registered solve method
     (``cpsat``, ``greedy``, ``ect``, ``random``, or a plugin's), after the snapshot ``state`` if given.
+
+    The method's options are one typed object, ``options``: a :class:`~spdl.backends.base.SolveOptions`
+    (``spdl.SolveOptions(time_limit=2, seed=1)``; a plugin's method may take a subclass, its ``SolveOptions``),
+    passed through as it is, or a mapping of its fields. Or they are keywords, as before: ``time_limit`` (default
+    10 s), ``workers`` (2), ``seed`` (0), ``duration`` (``mean``), ``objective``, ``on_solution``,
+    ``on_progress`` (not both: keywords beside ``options`` are an :class:`ArgumentError`).
 
     ``on_solution(seconds, value)`` is called for each improving schedule; ``on_progress(progress)`` with a
     :class:`~spdl.cpsat.Progress` (elapsed, objective, bound, gap, phase) on every improvement, bound
@@ -186,11 +198,18 @@ def solve(model: ir.Model | str | os.PathLike[str], method: str = "cpsat", *, ti
     :class:`StateError` for a bad snapshot, :class:`ArgumentError` for bad arguments."""
     from spdl import backends
 
+    if options is not None and not isinstance(options, Mapping) and not hasattr(options, "model_dump"):
+        raise ArgumentError(f"spdl.solve(): `options` must be the method's SolveOptions or a mapping, "
+                            f"not {type(options).__name__}")
+    keywords = {"time_limit": time_limit, "workers": workers, "seed": seed, "duration": duration,
+                "objective": objective, "on_solution": on_solution, "on_progress": on_progress}
+    given = {k: v for k, v in keywords.items() if v is not None}
+    if options is not None and given:
+        raise ArgumentError(f"spdl.solve(): give the method's options as `options` or as keywords, not both "
+                            f"({', '.join(f'`{k}`' for k in given)} beside `options`)")
     try:
         solver = backends.get_method(method)
-        settings = backends.solve_options(solver, {"time_limit": time_limit, "workers": workers, "seed": seed,
-                                                   "duration": duration, "objective": objective,
-                                                   "on_solution": on_solution, "on_progress": on_progress})
+        settings = backends.solve_options(solver, {**_SOLVE_KEYWORDS, **given} if options is None else options)
     except (backends.UnknownBackendError, backends.OptionError) as error:
         raise ArgumentError(str(error)) from None
     model = _as_model(model)
@@ -255,6 +274,181 @@ def simulate(model: ir.Model | str | os.PathLike[str], policies=("random", "gree
                             workers=workers, ray=ray)
     except backends.OptionError as error:
         raise ArgumentError(str(error)) from None
+
+
+def _options(function: str, options, cls: type, default):
+    """``options`` as ``cls`` (a dataclass): itself, ``None`` for ``default``, or a mapping of its fields."""
+    if options is None:
+        return default
+    if isinstance(options, cls):
+        return options
+    if isinstance(options, Mapping):
+        try:
+            return cls(**options)
+        except TypeError as error:
+            raise ArgumentError(f"spdl.{function}(): {error}".replace("__init__()", cls.__name__)) from None
+    raise ArgumentError(f"spdl.{function}(): `options` must be {cls.__name__} or a mapping of its fields, "
+                        f"not {type(options).__name__}")
+
+
+def _whole(function: str, name: str, value: object, low: int, high: int | None = None) -> int:
+    """``value`` if it is a whole number from ``low`` to ``high``; an :class:`ArgumentError` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < low or (high is not None and value > high):
+        upto = f" to {high:,}" if high is not None else " or more"
+        raise ArgumentError(f"spdl.{function}(): `{name}` must be a whole number from {low:,}{upto}, not {value!r}")
+    return value
+
+
+def _budget(function: str, name: str, value: object) -> float:
+    """Positive seconds, at most a day (as the command line's ``--plan-time``, ``--time-limit``)."""
+    import math
+
+    from spdl.execution import MAX_BUDGET
+
+    if (isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value) or value <= 0
+            or value > MAX_BUDGET):
+        raise ArgumentError(f"spdl.{function}(): `{name}` must be positive seconds, at most {MAX_BUDGET:,.0f} "
+                            f"(a day), not {value!r}")
+    return float(value)
+
+
+def _statistic(function: str, name: str, value: object) -> str:
+    from spdl.distributions import check_statistic
+
+    try:
+        return check_statistic(value)  # type: ignore[arg-type]
+    except (ValueError, TypeError) as error:
+        raise ArgumentError(f"spdl.{function}(): `{name}`: {error}") from None
+
+
+def _check_execute_options(options, function: str = "execute") -> None:
+    """What ``spdl execute``'s option types refuse, as :class:`ArgumentError`."""
+    import math
+
+    from spdl import registry
+    from spdl.backends.base import MAX_SEED
+    from spdl.execution.execute import parse_threshold
+
+    _statistic(function, "options.duration", options.duration)
+    try:
+        parse_threshold(options.threshold)
+    except ValueError as error:
+        raise ArgumentError(f"spdl.{function}(): `options.threshold`: {error}") from None
+    _budget(function, "options.plan_time", options.plan_time)
+    _budget(function, "options.replan_time", options.replan_time)
+    _whole(function, "options.plan_seed", options.plan_seed, 0, MAX_SEED)
+    _whole(function, "options.max_replans", options.max_replans, 1)
+    if (isinstance(options.overdue, bool) or not isinstance(options.overdue, int | float)
+            or not (math.isfinite(options.overdue) and options.overdue > 0)):
+        raise ArgumentError(f"spdl.{function}(): `options.overdue` must be a positive number, not {options.overdue!r}")
+    if options.commit is not None and options.commit not in registry.COMMITS:
+        raise ArgumentError(f"spdl.{function}(): `options.commit` is one of {', '.join(registry.COMMITS)} or None, "
+                            f"not {options.commit!r}")
+
+
+def execute(model: ir.Model | str | os.PathLike[str], policies: str | Sequence[str] = ("replay", "replan", "ect"),
+            episodes: int = 100, seed: int = 0, *, options=None, workers: int = 1, ray: str | None = None,
+            progress: Callable[[str, int], None] | None = None) -> list:
+    """``spdl execute``: each policy (``replay``, ``replan``, a dispatching rule, ``mdp``: the registry's) run for
+    ``episodes`` sampled executions of ``model``; a :class:`spdl.execution.execute.PolicyResult` per policy
+    (``.summary(seed)`` is the command's row, ``.makespans`` every episode's).
+
+    ``options`` is one :class:`~spdl.execution.execute.ExecuteOptions` (``spdl.ExecuteOptions(threshold="20%",
+    plan_time=1)``), passed through as it is, or a mapping of its fields. ``workers`` local processes or Ray
+    (``ray``) give the same results. Raises :class:`ArgumentError` for bad arguments (as the command's usage
+    errors), :class:`SpdlError` for a model with errors."""
+    from spdl import registry
+    from spdl.backends.base import MAX_SEED
+    from spdl.execution import MAX_EPISODES
+    from spdl.execution.execute import ExecuteOptions
+    from spdl.execution.execute import execute as run
+
+    settings = _options("execute", options, ExecuteOptions, ExecuteOptions())
+    _check_execute_options(settings)
+    if not (isinstance(policies, str) or (isinstance(policies, Sequence) and all(isinstance(p, str) for p in policies))):
+        raise ArgumentError(f"spdl.execute(): `policies` must be a str or a list of str, not {type(policies).__name__}")
+    if not policies:
+        raise ArgumentError("spdl.execute(): give at least one policy")
+    try:
+        names = registry.parse(policies, "execute", "")
+        for name in names:
+            registry.commit_for(name, settings.commit)
+    except ValueError as error:
+        raise ArgumentError(f"spdl.execute(): {error}") from None
+    _whole("execute", "episodes", episodes, 1, MAX_EPISODES)
+    if episodes * len(names) > MAX_EPISODES:
+        raise ArgumentError(f"spdl.execute(): {episodes:,} episodes under {len(names)} policies are "
+                            f"{episodes * len(names):,} episodes, more than the {MAX_EPISODES:,} one run may have")
+    _whole("execute", "seed", seed, 0, MAX_SEED)
+    _whole("execute", "workers", workers, 1)
+    model = _as_model(model)
+    if not model.jobs:
+        raise ArgumentError("spdl.execute(): the model has no jobs to execute (a scenario's projects: use "
+                            "spdl.simulate)")
+    return run(model, names, episodes, seed, options=settings, workers=workers, ray=ray, progress=progress)
+
+
+def sweep(path: str | os.PathLike[str], vary: Mapping[str, object] | Sequence[str], options=None, *,
+          workers: int = 1, ray: str | None = None, progress: Callable[[int], None] | None = None) -> list:
+    """``spdl sweep``: the ``.spd`` file ``path`` at every design point, solved (or executed); a
+    :class:`spdl.execution.sweep.Point` per point, in the order of the design (every combination).
+
+    ``vary`` gives the values of top-level ``param`` s: a mapping ``{"n_arms": "1..4", "speed": ["0.5 m/s",
+    "1 m/s"]}`` (a string as ``-D NAME=VALUES`` takes it: ``a,b,c`` or ``LOW..HIGH[:STEP]``; a list, one
+    value each), or ``-D`` strings (``["n_arms=1..4"]``). ``options`` is one
+    :class:`~spdl.execution.sweep.SweepOptions` (the method, or the policy to execute, and their budgets),
+    passed through, or a mapping of its fields. A point whose model has errors is reported in its
+    :class:`~spdl.execution.sweep.Point` (``status="error"``, its ``diagnostics``), not raised; the file that
+    cannot be read is an :class:`SpdlError` (E505), bad arguments an :class:`ArgumentError`."""
+    from spdl import backends, registry
+    from spdl.backends.base import MAX_SEED
+    from spdl.execution.sweep import SweepOptions, design_points
+    from spdl.execution.sweep import sweep as run
+    from spdl.lang.pipeline import _read_path
+
+    settings = _options("sweep", options, SweepOptions, SweepOptions())
+    if isinstance(vary, Mapping):
+        defines = []
+        for name, values in vary.items():
+            if not isinstance(name, str):
+                raise ArgumentError(f"spdl.sweep(): a `vary` name must be a str, not {type(name).__name__}")
+            if isinstance(values, str | int | float) and not isinstance(values, bool):
+                defines.append(f"{name}={values}")
+            elif isinstance(values, Sequence) and values and all(isinstance(v, str | int | float) for v in values):
+                defines.append(f"{name}=" + ",".join(str(v) for v in values))
+            else:
+                raise ArgumentError(f"spdl.sweep(): the values of `{name}` must be a str (`1..4`, `a,b`) or a "
+                                    f"non-empty list of values, not {values!r}")
+    elif isinstance(vary, Sequence) and not isinstance(vary, str) and all(isinstance(v, str) for v in vary):
+        defines = list(vary)
+    else:
+        raise ArgumentError(f"spdl.sweep(): `vary` must be a mapping of param names to values or a list of "
+                            f"NAME=VALUES strings, not {type(vary).__name__}")
+    if not defines:
+        raise ArgumentError("spdl.sweep(): give at least one param to vary")
+    try:
+        points = design_points(defines)
+    except ValueError as error:
+        raise ArgumentError(f"spdl.sweep(): {error}") from None
+    if settings.execute is not None:
+        if settings.execute not in registry.names("execute"):
+            raise ArgumentError(f"spdl.sweep(): unknown policy `{settings.execute}`; use "
+                                f"{', '.join(registry.names('execute'))}")
+        _whole("sweep", "options.episodes", settings.episodes, 1)
+        _budget("sweep", "options.replan_time", settings.replan_time)
+    else:
+        try:
+            backends.get_method(settings.method)
+        except backends.UnknownBackendError as error:
+            raise ArgumentError(f"spdl.sweep(): {error}") from None
+    _budget("sweep", "options.time_limit", settings.time_limit)
+    _statistic("sweep", "options.duration", settings.duration)
+    _whole("sweep", "options.seed", settings.seed, 0, MAX_SEED)
+    _whole("sweep", "workers", workers, 1)
+    if not isinstance(path, str | os.PathLike):
+        raise ArgumentError(f"spdl.sweep(): `path` must be a .spd file's path, not {type(path).__name__}")
+    text, name = _read_path(path)
+    return run(settings.spec(text, name, solve), points, workers=workers, ray=ray, progress=progress)
 
 
 @dataclass
@@ -374,6 +568,7 @@ __all__ = [
     "check",
     "compile",
     "compile_source",
+    "execute",
     "load",
     "loads",
     "mdp",
@@ -383,6 +578,7 @@ __all__ = [
     "schema",
     "simulate",
     "solve",
+    "sweep",
     "validate",
     "verify",
 ]

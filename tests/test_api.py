@@ -133,3 +133,122 @@ def test_a_seed_out_of_range_is_an_argument_error():
     for seed in (-1, 2**31):
         with pytest.raises(spdl.ArgumentError, match="seed"):
             spdl.solve(model, seed=seed)
+
+
+# ------------------------------------------------------------ typed options: solve, execute, sweep
+def test_solve_takes_the_methods_typed_options():
+    model = spdl.load(EXAMPLE)
+    options = spdl.SolveOptions(seed=3, duration="p90")
+    by_object = spdl.solve(model, "ect", options)
+    assert by_object.model_dump() == spdl.solve(model, "ect", seed=3, duration="p90").model_dump()
+    assert by_object.duration == "p90"
+    assert spdl.solve(model, "ect", {"duration": "p90", "seed": 3}).model_dump() == by_object.model_dump()
+    with pytest.raises(spdl.ArgumentError, match="not both"):
+        spdl.solve(model, "ect", options, seed=4)
+    with pytest.raises(spdl.ArgumentError, match="`options` must be"):
+        spdl.solve(model, "ect", 5)
+    with pytest.raises(spdl.ArgumentError, match="no option `speed`"):
+        spdl.solve(model, "ect", {"speed": 2})
+
+
+def test_execute_passes_its_options_through(monkeypatch):
+    from spdl.execution import execute as module
+
+    options = spdl.ExecuteOptions(threshold="25%", plan_time=0.5, replan_time=0.2)
+    seen = {}
+    real = module.execute
+
+    def spy(model, policies, episodes, seed, *, options, **kwargs):
+        seen["options"] = options
+        return real(model, policies, episodes, seed, options=options, **kwargs)
+
+    monkeypatch.setattr(module, "execute", spy)
+    results = spdl.execute(EXAMPLE, "replay,ect", 3, seed=1, options=options)
+    assert seen["options"] is options  # the one object, not rebuilt from keywords
+    assert [r.policy for r in results] == ["replay", "ect"] and all(len(r.episodes) == 3 for r in results)
+    summary = results[0].summary(1)
+    assert summary["commit"] == "early" and summary["completed"] == 3
+    again = spdl.execute(EXAMPLE, ["replay", "ect"], 3, seed=1, options={"threshold": "25%", "plan_time": 0.5,
+                                                                        "replan_time": 0.2})
+    assert [r.makespans for r in again] == [r.makespans for r in results]  # a mapping of its fields is the same
+
+
+@pytest.mark.parametrize(("arguments", "message"), [
+    ({"policies": "nope"}, "unknown policy `nope`"),
+    ({"policies": []}, "at least one policy"),
+    ({"policies": 3}, "`policies` must be"),
+    ({"episodes": 0}, "`episodes` must be a whole number from 1"),
+    ({"episodes": 600_000, "policies": "ect,greedy"}, "more than the 1,000,000"),
+    ({"seed": -1}, "`seed`"),
+    ({"workers": 0}, "`workers`"),
+    ({"options": {"threshold": "lots"}}, "options.threshold"),
+    ({"options": {"plan_time": 1e300}}, "at most 86,400"),
+    ({"options": {"duration": "median"}}, "options.duration"),
+    ({"options": {"commit": "never"}}, "options.commit"),
+    ({"options": {"speed": 1}}, "unexpected keyword argument 'speed'"),
+    ({"options": spdl.SolveOptions()}, "must be ExecuteOptions or a mapping"),
+])
+def test_execute_refuses_bad_arguments_before_any_work(arguments, message):
+    given = {"policies": "ect", "episodes": 1, **arguments}
+    with pytest.raises(spdl.ArgumentError, match=message):
+        spdl.execute(EXAMPLE, **given)
+
+
+def test_execute_a_model_without_jobs_is_refused(root):
+    with pytest.raises(spdl.ArgumentError, match="no jobs to execute"):
+        spdl.execute(root / "examples" / "paper_rl.spd", "ect", 1)
+
+
+SWEPT = """model swept { unit time = s; unit distance = m; tick = 1 s; metric = manhattan; }
+param work = 3;
+operation weld;
+robot r0 { at = (0, 0); speed = 1 m/s; can weld = work * 1 s; }
+job a { at = (1, 0); plan { weld } }
+job b { at = (2, 0); plan { weld } }
+"""
+
+
+def test_sweep_solves_each_point_with_its_options(tmp_path: Path):
+    path = tmp_path / "swept.spd"
+    path.write_text(SWEPT)
+    points = spdl.sweep(path, {"work": "2..4"}, spdl.SweepOptions(method="ect", time_limit=1))
+    assert [p.params for p in points] == [{"work": "2"}, {"work": "3"}, {"work": "4"}]
+    assert [p.makespan for p in points] == [6, 8, 10]  # travel 1 + work + travel 1 + work
+    listed = spdl.sweep(str(path), ["work=2,4"], {"method": "ect"})
+    assert [p.makespan for p in listed] == [6, 10]
+    assert [p.makespan for p in spdl.sweep(path, {"work": [2, 4]}, {"method": "ect"})] == [6, 10]
+    executed = spdl.sweep(path, {"work": [3]}, spdl.SweepOptions(execute="ect", episodes=2, time_limit=1))
+    assert executed[0].makespan == 8 and executed[0].status == "2/2 episodes"
+    broken = spdl.sweep(path, {"work": ["2 s"]}, {"method": "ect"})  # a point's error is its row, not raised
+    assert broken[0].status == "error" and broken[0].diagnostics
+
+
+@pytest.mark.parametrize(("vary", "options", "message"), [
+    ({}, None, "at least one param"),
+    ("work=1", None, "`vary` must be"),
+    ({"work": []}, None, "values of `work`"),
+    ({"work": "1..3:0"}, None, "step"),
+    ({"work": "1"}, {"method": "magic"}, "unknown method `magic`"),
+    ({"work": "1"}, {"execute": "magic"}, "unknown policy `magic`"),
+    ({"work": "1"}, {"time_limit": -1}, "options.time_limit"),
+    ({"work": "1"}, {"seed": 2**31}, "options.seed"),
+    ({"work": "1"}, {"duration": "p100"}, "options.duration"),
+])
+def test_sweep_refuses_bad_arguments(tmp_path: Path, vary, options, message):
+    path = tmp_path / "swept.spd"
+    path.write_text(SWEPT)
+    with pytest.raises(spdl.ArgumentError, match=message):
+        spdl.sweep(path, vary, options)
+
+
+def test_sweep_of_a_missing_file_is_e505(tmp_path: Path):
+    with pytest.raises(spdl.SpdlError) as info:
+        spdl.sweep(tmp_path / "nope.spd", {"work": "1"}, {"method": "ect"})
+    assert info.value.diagnostics[0].code == "E505"
+
+
+def test_the_front_end_is_below_the_api():
+    from spdl.lang import pipeline
+
+    assert spdl.load is pipeline.load and spdl.api.compile_source is pipeline.compile_source
+    assert spdl.Compilation is pipeline.Compilation and spdl.validate is pipeline.validate

@@ -33,6 +33,7 @@ from spdl.cli.common import (
     workers_arg,
 )
 from spdl.diagnostics import SpdlError
+from spdl.execution import MAX_BUDGET  # the largest planning budget, shared with the API
 
 #: the policies run when ``--policy`` is not given
 DEFAULT = "replay,replan,ect"
@@ -49,11 +50,6 @@ def policies_arg(values: list[str] | None, command: str = "execute", default: st
     except ValueError as failure:
         raise UsageError(str(failure)) from None
     return names
-
-
-#: the largest planning budget (deterministic seconds): the initial plan's routes search runs a fixed number of
-#: steps per second of it, so a budget of 1e300 would never end even on a model solved at once
-MAX_BUDGET = 86_400.0
 
 
 def budget_arg(text: str) -> float:

@@ -30,6 +30,7 @@ from spdl.cli.execute import budget_arg
 
 
 def cmd_sweep(args) -> int:
+    from spdl import api
     from spdl.execution.execute import POLICIES
     from spdl.execution.sweep import SweepOptions, design_points, pareto, sweep
 
@@ -51,7 +52,7 @@ def cmd_sweep(args) -> int:
         return EXIT_ERRORS
     spec = SweepOptions(method=args.method, time_limit=args.time_limit, duration=args.duration, execute=args.execute,
                         episodes=args.episodes, seed=args.seed,
-                        replan_time=args.replan_time).spec(source.text, source.name)  # as spdl.sweep() builds it
+                        replan_time=args.replan_time).spec(source.text, source.name, api.solve)  # as spdl.sweep()
     from spdl.execution.executor import PoolStartError, RayUnavailable
 
     try:

@@ -1,7 +1,7 @@
 """Design sweeps: every combination of parameter values, solved (or executed), one row per point.
 
 ``spdl sweep FILE -D n_arms=1..4 -D speed=0.5,1,2`` compiles the model once per design point with
-those ``param`` overrides (:func:`spdl.api.compile_source` ``params=``: the same diagnostics as in the
+those ``param`` overrides (:func:`spdl.lang.pipeline.compile_source` ``params=``: the same diagnostics as in the
 file, located in the ``-D`` text), then solves it (``--method``, a registered solve method) or
 executes it (``--execute POLICY``: the mean makespan over episodes, :mod:`spdl.execution.execute`),
 and reports makespan, travel time and energy per point. Points run on the executor
@@ -17,6 +17,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -93,6 +94,33 @@ def design_points(defines: list[str]) -> list[dict[str, str]]:
     return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*(axes[n] for n in names))]
 
 
+@dataclass(frozen=True)
+class SweepOptions:
+    """What each design point runs (``spdl sweep``'s options, :func:`spdl.sweep`'s ``options``): solved by
+    ``method``, or with ``execute`` executed under that policy for ``episodes`` episodes."""
+
+    method: str = "cpsat"
+    #: seconds per solve; executing, the initial plan's budget
+    time_limit: float = 5.0
+    duration: str = "mean"
+    #: execute this policy instead of solving
+    execute: str | None = None
+    episodes: int = 20
+    seed: int = 0
+    #: executing, the replans' budget (deterministic seconds each)
+    replan_time: float = 0.5
+
+    def spec(self, text: str, filename: str, solve: Callable[..., Any]) -> SweepSpec:
+        """The spec the workers run on ``text`` (as ``spdl sweep`` and :func:`spdl.sweep` build it), solving with
+        ``solve`` (:func:`spdl.api.solve`: given, not imported, as the API is above this module)."""
+        from spdl.execution.execute import ExecuteOptions
+
+        return SweepSpec(text, filename, method=self.method, time_limit=self.time_limit, duration=self.duration,
+                         execute=self.execute, episodes=self.episodes, seed=self.seed,
+                         options=ExecuteOptions(duration=self.duration, plan_time=self.time_limit,
+                                                replan_time=self.replan_time), solve=solve)
+
+
 @dataclass
 class SweepSpec:
     """What every point does (shipped to the workers)."""
@@ -107,6 +135,9 @@ class SweepSpec:
     episodes: int = 20
     seed: int = 0
     options: Any = None
+    #: the verified solve, ``solve(model, method, time_limit=, workers=, seed=, duration=)``: :func:`spdl.api.solve`
+    #: (pickled by name for the workers); needed unless ``execute``
+    solve: Callable[..., Any] | None = None
 
 
 @dataclass
@@ -160,10 +191,10 @@ def schedule_costs(model, schedule) -> tuple[float, float]:
 
 def make_worker(spec: SweepSpec):
     def run(params: dict[str, str]) -> Point:
-        from spdl import api
+        from spdl.lang.pipeline import compile_source
 
         point = Point(params)
-        compilation = api.compile_source(spec.text, spec.filename, params=params)
+        compilation = compile_source(spec.text, spec.filename, params=params)
         if not compilation.ok:
             point.diagnostics = [d for d in compilation.diagnostics if d.is_error]
             point.status = "error"
@@ -182,7 +213,9 @@ def make_worker(spec: SweepSpec):
                 point.makespan, point.std, point.ci = summary["mean"], summary["std"], summary["mean_ci"]
                 point.status = f"{summary['completed']}/{summary['episodes']} episodes"
             else:
-                schedule = api.solve(model, spec.method, time_limit=spec.time_limit, workers=1, seed=spec.seed,
+                if spec.solve is None:
+                    raise ValueError("a sweep that solves needs SweepSpec.solve (spdl.api.solve)")
+                schedule = spec.solve(model, spec.method, time_limit=spec.time_limit, workers=1, seed=spec.seed,
                                      duration=spec.duration)
                 point.makespan, point.status = schedule.makespan, schedule.status
                 point.travel, point.energy = schedule_costs(model, schedule)
