@@ -36,7 +36,7 @@ def _targets(node: ast.AST, package: str) -> list[str]:
 
 
 #: calls that register a backend, rule or policy by ``"module:attr"``, imported when first looked up
-REGISTRATIONS = {"register_lazy"}
+REGISTRATIONS = {"register_lazy", "register_rule", "register_policy"}
 
 
 def _graph() -> dict[str, set[str]]:
@@ -80,19 +80,10 @@ def _cycles(edges: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
-#: the cycles the stricter graph (lazy imports, registrations, packages run first) still finds, each harmless at run
-#: time (every edge that closes it is an import inside a function) but an upward import all the same: a backend
-#: loading a model through the API. It goes with the front end moving below the backends (the house issue); gym's
-#: cpsat policy no longer closes one since CP-SAT is a package of its own (spdl.cpsat, not under spdl.backends).
-#: Nothing may be added here: a new cycle fails the test, and a cycle that is gone must be removed from this list.
-KNOWN_CYCLES: set[frozenset[str]] = set()
-
-
-def test_the_import_graph_has_no_new_cycle():
-    cycles = {frozenset(c) for c in _cycles(_graph())}
-    new = cycles - KNOWN_CYCLES
-    assert not new, "import cycles:\n" + "\n".join(" -> ".join(sorted(c)) for c in new)
-    assert cycles >= KNOWN_CYCLES, f"gone, remove from KNOWN_CYCLES: {KNOWN_CYCLES - cycles}"
+def test_the_import_graph_is_acyclic():
+    # lazy imports, lazy registrations and the packages an import runs first all count: none closes a cycle
+    cycles = _cycles(_graph())
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
 
 
 def test_the_graph_sees_imports_inside_functions_registrations_and_packages():

@@ -67,6 +67,8 @@ def quote(value: str) -> str:
             out.append("\\n")
         elif ch == "\t":
             out.append("\\t")
+        elif ch == "\r":  # a bare CR ends a line (as in every editor): never raw inside a literal
+            out.append("\\r")
         else:
             out.append(ch)
     return '"' + "".join(out) + '"'
