@@ -109,15 +109,17 @@ def parse_schedule(text: str, name: str = "<schedule>"):
     :class:`SpdlError` (E702) if it is not one, or has an unusable tick, statistic or time."""
     import json
     import math
-    import re
 
+    from spdl.distributions import check_statistic
     from spdl.scheduling.schedule import Schedule
 
     schedule = parse_json(text, name, Schedule, "E702", "schedule")
     problems = []
     if not (math.isfinite(schedule.tick) and schedule.tick > 0):
         problems.append(f"tick: must be a positive number (found {schedule.tick:g})")
-    if not re.fullmatch(r"mean|p(\d{1,2}(\.\d+)?)", schedule.duration) or schedule.duration == "p0":
+    try:
+        check_statistic(schedule.duration)  # the one spelling of a statistic (spdl.distributions.STATISTIC)
+    except ValueError:
         problems.append(f"duration: must be `mean` or a percentile such as `p90` (found {json.dumps(schedule.duration)})")
     for i, job in enumerate(schedule.jobs):
         if not (math.isfinite(job.start) and math.isfinite(job.end)):
