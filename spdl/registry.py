@@ -70,14 +70,16 @@ class PolicySpec:
 
 @dataclass(frozen=True)
 class LoadError:
-    """A rule from the entry-point group that could not be used."""
+    """A plugin from an entry-point group that could not be used (a rule here; :mod:`spdl.backends`'s
+    subclass says backend)."""
 
     entry_point: str
     value: str
     reason: str
+    kind: str = "rule"
 
     def __str__(self) -> str:
-        return f"cannot load rule plugin `{self.entry_point}` ({self.value}): {self.reason}"
+        return f"cannot load {self.kind} plugin `{self.entry_point}` ({self.value}): {self.reason}"
 
 
 _specs: dict[str, PolicySpec] = {}

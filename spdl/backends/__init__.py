@@ -63,15 +63,10 @@ _load_errors: list[LoadError] = []
 
 
 @dataclass(frozen=True)
-class LoadError:
-    """A plugin from the entry-point group that could not be used."""
+class LoadError(registry.LoadError):
+    """A backend plugin from the entry-point group that could not be used."""
 
-    entry_point: str
-    value: str
-    reason: str
-
-    def __str__(self) -> str:
-        return f"cannot load backend plugin `{self.entry_point}` ({self.value}): {self.reason}"
+    kind: str = "backend"
 
 
 @dataclass(frozen=True)

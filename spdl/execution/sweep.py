@@ -115,28 +115,21 @@ class SweepOptions:
         ``solve`` (:func:`spdl.api.solve`: given, not imported, as the API is above this module)."""
         from spdl.execution.execute import ExecuteOptions
 
-        return SweepSpec(text, filename, method=self.method, time_limit=self.time_limit, duration=self.duration,
-                         execute=self.execute, episodes=self.episodes, seed=self.seed,
-                         options=ExecuteOptions(duration=self.duration, plan_time=self.time_limit,
-                                                replan_time=self.replan_time), solve=solve)
+        return SweepSpec(text, filename, self, options=ExecuteOptions(duration=self.duration, plan_time=self.time_limit,
+                                                                      replan_time=self.replan_time), solve=solve)
 
 
 @dataclass
 class SweepSpec:
-    """What every point does (shipped to the workers)."""
+    """What every point does (shipped to the workers): the model's text, what to run on it, and the solve."""
 
     text: str
     filename: str
-    method: str = "cpsat"
-    time_limit: float = 10.0
-    duration: str = "mean"
-    #: execute this policy instead of solving
-    execute: str | None = None
-    episodes: int = 20
-    seed: int = 0
+    run: SweepOptions
+    #: executing: the execution's options (the plan's and the replans' budgets, the statistic)
     options: Any = None
     #: the verified solve, ``solve(model, method, time_limit=, workers=, seed=, duration=)``: :func:`spdl.api.solve`
-    #: (pickled by name for the workers); needed unless ``execute``
+    #: (pickled by name for the workers); needed unless ``run.execute``
     solve: Callable[..., Any] | None = None
 
 
@@ -205,18 +198,19 @@ def make_worker(spec: SweepSpec):
         point.robots = sum(1 for r in model.robots if model.state.robots.get(r.name) is None
                            or model.state.robots[r.name].available)
         try:
-            if spec.execute:
+            what = spec.run
+            if what.execute:
                 from spdl.execution.execute import execute
 
-                (result,) = execute(model, [spec.execute], spec.episodes, spec.seed, options=spec.options)
-                summary = result.summary(spec.seed)
+                (result,) = execute(model, [what.execute], what.episodes, what.seed, options=spec.options)
+                summary = result.summary(what.seed)
                 point.makespan, point.std, point.ci = summary["mean"], summary["std"], summary["mean_ci"]
                 point.status = f"{summary['completed']}/{summary['episodes']} episodes"
             else:
                 if spec.solve is None:
                     raise ValueError("a sweep that solves needs SweepSpec.solve (spdl.api.solve)")
-                schedule = spec.solve(model, spec.method, time_limit=spec.time_limit, workers=1, seed=spec.seed,
-                                     duration=spec.duration)
+                schedule = spec.solve(model, what.method, time_limit=what.time_limit, workers=1, seed=what.seed,
+                                      duration=what.duration)
                 point.makespan, point.status = schedule.makespan, schedule.status
                 point.travel, point.energy = schedule_costs(model, schedule)
         except SpdlError as failure:

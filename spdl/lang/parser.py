@@ -26,6 +26,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput
 
 from spdl.diagnostics import Diagnostic, Severity, Span
 from spdl.lang import ast
+from spdl.lang.sources import env_limit
 
 MAX_ERRORS = 25
 MAX_DEPTH = 200
@@ -597,24 +598,14 @@ TOKENS_VARIABLE = "SPDL_MAX_TOKENS"
 DECLARATIONS_VARIABLE = "SPDL_MAX_DECLARATIONS"
 
 
-def _env_limit(variable: str, default: int) -> int:
-    raw = os.environ.get(variable, "").strip()
-    if raw:
-        try:
-            return max(0, int(float(raw)))
-        except (ValueError, OverflowError):
-            pass  # a malformed override does not lift the limit
-    return default
-
-
 def max_tokens() -> int:
     """The token limit in force: ``$SPDL_MAX_TOKENS``, else 1,000,000."""
-    return _env_limit(TOKENS_VARIABLE, DEFAULT_MAX_TOKENS)
+    return env_limit(TOKENS_VARIABLE, DEFAULT_MAX_TOKENS)
 
 
 def max_declarations() -> int:
     """The declaration limit in force: ``$SPDL_MAX_DECLARATIONS``, else 50,000."""
-    return _env_limit(DECLARATIONS_VARIABLE, DEFAULT_MAX_DECLARATIONS)
+    return env_limit(DECLARATIONS_VARIABLE, DEFAULT_MAX_DECLARATIONS)
 
 
 _LONE_CR = re.compile(r"\r(?!\n)")

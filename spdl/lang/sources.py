@@ -42,17 +42,22 @@ class SourceError(SpdlError):
         super().__init__([Diagnostic(code, message, span, help=help)])
 
 
-def max_source_bytes(limit: int | None = None) -> int:
-    """The size limit in force: ``limit`` if given, else ``$SPDL_MAX_SOURCE_BYTES``, else 16 MiB."""
-    if limit is not None:
-        return max(0, int(limit))
-    raw = os.environ.get(LIMIT_VARIABLE, "").strip()
+def env_limit(variable: str, default: int) -> int:
+    """A limit overridden by the environment variable ``variable`` (a number), else ``default``."""
+    raw = os.environ.get(variable, "").strip()
     if raw:
         try:
             return max(0, int(float(raw)))
         except (ValueError, OverflowError):
             pass  # a malformed override does not lift the limit
-    return DEFAULT_MAX_SOURCE_BYTES
+    return default
+
+
+def max_source_bytes(limit: int | None = None) -> int:
+    """The size limit in force: ``limit`` if given, else ``$SPDL_MAX_SOURCE_BYTES``, else 16 MiB."""
+    if limit is not None:
+        return max(0, int(limit))
+    return env_limit(LIMIT_VARIABLE, DEFAULT_MAX_SOURCE_BYTES)
 
 
 #: how to include a hard-linked file
