@@ -17,7 +17,8 @@ Encoding (docs/backends/cpsat.md has the full account):
 
 * a job ``j`` has start ``S``, duration ``D`` and end ``E = S + D``; a boolean per
   plan, exactly one true; per (plan, operation, eligible robot) a boolean, exactly
-  one robot per operation of the chosen plan, a robot at most once per plan;
+  one robot per operation of the chosen plan, a robot at most once per plan; operations alike (the same
+  operation and robots) share one boolean per robot, as many true as the group has operations;
 * ``D`` is the maximum of the chosen operations' durations and the chosen plan's floor (the larger of the
   job's and the plan's ``duration``; ``add_max_equality``, or ``D = sum(floor_p * plan_p)`` where no plan has
   operations): all robots of a plan start together and are released together;

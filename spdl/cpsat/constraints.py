@@ -126,34 +126,40 @@ class Constraints:
                 cp.add(x == 0)
                 continue
             per_robot_in_plan: dict[str, list] = {}
-            by_index: list[list] = []
-            for k, (op, slot) in enumerate(zip(plan.operations, slots, strict=True)):
-                choices, term = [], []
-                by_index.append([])
-                for ri in slot:
-                    r = names[ri]
-                    y = self.v.assignment(n, plan.name, k, r, op.operation)
-                    by_index[k].append(ri * y)
-                    choices.append(y)
-                    t = inst.duration(ri, op.operation) + (spec.carry[ri] if spec.carry else 0)  # type: ignore[operator]
-                    term.append(t * y)
-                    self.load_terms.append(t * y)
-                    per_robot_in_plan.setdefault(r, []).append(y)
-                    used_by.setdefault(r, []).append(y)
-                cp.add(sum(choices) == x)
-                op_durations.append(sum(term))
-            for ys in per_robot_in_plan.values():
-                if len(ys) > 1:
-                    cp.add_at_most_one(ys)
-            # redundant: operations alike (the same operation and robots, so the same times, energy, setups and
-            # continuity) are interchangeable; their robots go in increasing order (`plan { s3, s3, s3 }` has one
-            # assignment per set of robots, not one per permutation; the hint sorts them alike)
+            # operations alike (the same operation and robots, so the same times, energy, setups and continuity)
+            # are interchangeable: one literal per robot stands for the whole group, which takes as many robots
+            # as it has positions (`plan { s3, s3, s3 }`: three of its robots, not one per position and
+            # permutation); the read-back gives the group's positions its robots in model order
             alike = identical_operations(plan, slots)
             if alike:
                 self.c.alike[(n, plan.name)] = alike
-            for ks in alike:
-                for k1, k2 in zip(ks, ks[1:], strict=False):
-                    cp.add(sum(by_index[k1]) < sum(by_index[k2])).only_enforce_if(x)
+            count = {ks[0]: len(ks) for ks in alike}
+            followers = {k for ks in alike for k in ks[1:]}
+            for k, (op, slot) in enumerate(zip(plan.operations, slots, strict=True)):
+                if k in followers:
+                    continue
+                choices, term, ticks = [], [], []
+                for ri in slot:
+                    r = names[ri]
+                    y = self.v.assignment(n, plan.name, k, r, op.operation)
+                    choices.append(y)
+                    t = inst.duration(ri, op.operation) + (spec.carry[ri] if spec.carry else 0)  # type: ignore[operator]
+                    term.append(t * y)
+                    ticks.append(t)
+                    self.load_terms.append(t * y)
+                    per_robot_in_plan.setdefault(r, []).append(y)
+                    used_by.setdefault(r, []).append(y)
+                many = count.get(k, 1)
+                cp.add(sum(choices) == many * x)
+                if many == 1:
+                    op_durations.append(sum(term))
+                elif len(set(ticks)) == 1:  # whoever does them, they last this long
+                    op_durations.append(ticks[0] * x)
+                else:  # the longest of the robots doing them
+                    op_durations += term
+            for ys in per_robot_in_plan.values():
+                if len(ys) > 1:
+                    cp.add_at_most_one(ys)
         cp.add_exactly_one(plan_vars)
         # the larger of the job's and the chosen plan's `duration` is its least time whoever does it (a plan with
         # no operations lasts exactly that: a mode of a multi-mode project); exactly one plan literal is true

@@ -88,13 +88,15 @@ class Driver:
     def solver(self, seconds: float, workers: int | None = None, deterministic: float | None = None,
                tuned: bool = True) -> cp_model.CpSolver:
         """A solver of ``workers`` (default the options') for ``seconds`` of wall time; ``deterministic``: also
-        a deterministic time limit (the same answer on every machine). ``tuned``: the options' seed and no
-        probing (it costs seconds on circuits and rarely pays here); untuned keeps CP-SAT's own (explain)."""
+        a deterministic time limit (the same answer on every machine). ``tuned``: the options' seed and, where
+        a robot's jobs form a circuit, no probing (it costs seconds on circuits and rarely pays there; without
+        circuits CP-SAT's own probing proves MSLIB's instances sooner); untuned keeps CP-SAT's own (explain)."""
         solver = cp_model.CpSolver()
         solver.parameters.num_workers = workers or self.options.workers
         if tuned:
             solver.parameters.random_seed = self.options.seed
-            solver.parameters.cp_model_probing_level = 0
+            if self.c.arcs:
+                solver.parameters.cp_model_probing_level = 0
         if deterministic is not None:
             solver.parameters.max_deterministic_time = deterministic
         solver.parameters.max_time_in_seconds = max(0.01, seconds)
@@ -152,10 +154,14 @@ def solution_jobs(c: Compiled, solver: cp_model.CpSolver) -> list[ScheduledJob]:
     for job in c.jobs:
         plan = next(p for p in job.plans if solver.boolean_value(c.plan_var[(job.name, p.name)]))
         keys = operation_keys([op.operation for op in plan.operations])
-        robots = {}
-        for k, key in enumerate(keys):
-            robots[key] = next(r for (jn, pn, kk, r), y in c.assign.items()
-                               if jn == job.name and pn == plan.name and kk == k and solver.boolean_value(y))
+        doers: dict[int, list[str]] = {}  # per position, or per group of alike positions at its first
+        for (jn, pn, k, r), y in c.assign.items():
+            if jn == job.name and pn == plan.name and solver.boolean_value(y):
+                doers.setdefault(k, []).append(r)
+        for ks in c.alike.get((job.name, plan.name), ()):
+            for k, r in zip(ks, doers.pop(ks[0]), strict=True):
+                doers[k] = [r]
+        robots = {key: doers[k][0] for k, key in enumerate(keys)}
         s, e = solver.value(c.start[job.name]), solver.value(c.end[job.name])
         entries.append(ScheduledJob(job=job.name, plan=plan.name, start=timing.time(s), end=timing.time(e), robots=robots))
     entries.sort(key=lambda e: (e.start, e.job))

@@ -66,7 +66,7 @@ class Compiled:
     warm_valid: bool = False
     #: the robots available to the schedule (not down)
     robots: list[ir.Robot] = field(default_factory=list)
-    #: (job, plan) -> groups of alike operation positions, whose robots go in increasing model order
+    #: (job, plan) -> groups of alike operation positions: one assignment literal per robot, keyed at the first
     alike: dict = field(default_factory=dict)
     #: robot -> its visits to chargers (:class:`spdl.cpsat.charging.RobotVisits`), for robots that may charge
     visits: dict = field(default_factory=dict)
@@ -396,11 +396,8 @@ def hint(c: Compiled, warm: Schedule) -> None:
         for p in job.plans:
             cp.add_hint(c.plan_var[(job.name, p.name)], p.name == plan.name)
         robots = [entry.robots[key] for key in keys]
-        order = {r.name: i for i, r in enumerate(c.model.robots)}
-        for ks in c.alike.get((job.name, plan.name), ()):  # alike operations take their robots in increasing order
-            for k, name in zip(ks, sorted((robots[k] for k in ks), key=order.__getitem__), strict=True):
-                robots[k] = name
-        chosen = {(plan.name, k, robots[k]) for k in range(len(keys))}
+        first = {k: ks[0] for ks in c.alike.get((job.name, plan.name), ()) for k in ks}  # a group's literal is its first's
+        chosen = {(plan.name, first.get(k, k), robots[k]) for k in range(len(keys))}
         for (jn, pn, k, r), y in c.assign.items():
             if jn == job.name:
                 cp.add_hint(y, (pn, k, r) in chosen)
