@@ -11,6 +11,11 @@ has the setup, the tables and the commands that made them.
     python examples/rl/train.py evaluate examples/rl/results/runs/NAME.zip --projects 0..99
     python examples/rl/train.py bench-vec            # steps/s: 1 env vs 2 subprocess workers
     python examples/rl/train.py report               # the tables of docs/experiments.md, the curves
+    python examples/rl/train.py deciding --minutes 120   # the deciding runs (2M steps each), from their checkpoints
+
+A run with ``--checkpoint-every N`` saves itself every N steps (``NAME.ckpt.zip``/``.ckpt.json``, each written to
+a temporary and renamed) and goes on from there when started again with the same arguments, so runs longer than
+a sitting finish over several.
 
 ``--algo``: ``ppo`` and ``a2c`` (discrete actions, no mask), ``maskppo`` (MaskablePPO:
 the mask), ``ddpg``, ``sac``, ``td3`` (continuous scores through
@@ -102,14 +107,15 @@ def _learner(algo: str, venv, seed: int):
     return {"ddpg": DDPG, "sac": SAC, "td3": TD3}[algo]("MlpPolicy", venv, **off)
 
 
-def load_learner(path: Path, algo: str):
+def load_learner(path: Path, algo: str, env=None):
+    """A saved learner; with ``env``, ready to train on (a checkpoint resumed)."""
     from stable_baselines3 import A2C, DDPG, PPO, SAC, TD3
 
     if algo == "maskppo":
         from sb3_contrib import MaskablePPO
 
-        return MaskablePPO.load(path, device="cpu")
-    return {"ppo": PPO, "a2c": A2C, "ddpg": DDPG, "sac": SAC, "td3": TD3}[algo].load(path, device="cpu")
+        return MaskablePPO.load(path, env=env, device="cpu")
+    return {"ppo": PPO, "a2c": A2C, "ddpg": DDPG, "sac": SAC, "td3": TD3}[algo].load(path, env=env, device="cpu")
 
 
 def make_venv(spec: dict, seed: int, envs: int, vec: str):
@@ -122,20 +128,53 @@ def make_venv(spec: dict, seed: int, envs: int, vec: str):
 
 
 def train(spec: dict, steps: int, seed: int, envs: int = 2, vec: str = "subproc", minutes: float = 1e9,
-          out: Path = RUNS, evaluate_on: list[int] = TEST) -> dict:
+          out: Path = RUNS, evaluate_on: list[int] = TEST, checkpoint_every: int = 0, probe: list[int] | None = None) -> dict:
+    """Train to ``steps`` env steps, then save the model and its JSON (curve, test makespans).
+
+    ``checkpoint_every`` (steps, 0: never): a run that outlasts a sitting. Every so many steps the model and
+    what the run has gathered go to ``NAME.ckpt.zip``/``NAME.ckpt.json`` beside the result (each written to a
+    temporary, then renamed), with the deterministic policy's makespans on the ``probe`` projects (a learning
+    curve on held-out projects); a later call with the same arguments goes on from there. A run stopped by
+    ``minutes`` leaves its checkpoint and no result. Resuming keeps the learner's weights, optimiser and step
+    count; the env's project sampler restarts from its seed, so a resumed run is not the uninterrupted one."""
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
     torch.set_num_threads(1)
+    name = run_name(spec, seed)
+    ckpt_zip, ckpt_json = out / f"{name}.ckpt.zip", out / f"{name}.ckpt.json"
     venv = make_venv(spec, seed, envs, vec)
-    model = _learner(spec["algo"], venv, seed)
+    past: dict = {"curve": [], "seconds": 0.0, "probes": []}
+    if checkpoint_every and ckpt_zip.exists() and ckpt_json.exists():
+        model = load_learner(ckpt_zip, spec["algo"], env=venv)
+        past = json.loads(ckpt_json.read_text())
+        print(f"{name}: resuming at {model.num_timesteps} steps", flush=True)
+    else:
+        model = _learner(spec["algo"], venv, seed)
+    probe = probe or []
+
+    def checkpoint(curve: list, seconds: float, probing: bool = True) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = out / f"{name}.ckpt.tmp.zip"
+        model.save(tmp)
+        os.replace(tmp, ckpt_zip)
+        probes = past["probes"]
+        if probing and probe and (not probes or probes[-1]["timesteps"] < model.num_timesteps):
+            probes.append({"timesteps": int(model.num_timesteps), "makespans": evaluate_model(model, spec, probe)})
+        data = {"name": name, "spec": spec, "seed": seed, "timesteps": int(model.num_timesteps),
+                "seconds": round(seconds, 1), "curve": curve, "probe_projects": probe, "probes": probes}
+        _write_atomic(ckpt_json, json.dumps(data, separators=(",", ":")))
 
     class Curves(BaseCallback):
         def __init__(self):
             super().__init__()
-            self.rows: list[tuple[int, float, float]] = []
+            self.rows: list = list(past["curve"])
             self.returns = np.zeros(envs)
             self.started = time.perf_counter()
+            self.next_checkpoint = (model.num_timesteps // checkpoint_every + 1) * checkpoint_every if checkpoint_every else 0
+
+        def elapsed(self) -> float:
+            return past["seconds"] + time.perf_counter() - self.started
 
         def _on_step(self) -> bool:
             self.returns += np.asarray(self.locals["rewards"], dtype=float)
@@ -145,14 +184,22 @@ def train(spec: dict, steps: int, seed: int, envs: int = 2, vec: str = "subproc"
                     self.rows.append((self.num_timesteps, round(float(self.returns[i]), 4),
                                       float(info.get("makespan", np.nan))))
                     self.returns[i] = 0.0
+            if checkpoint_every and self.num_timesteps >= self.next_checkpoint:
+                self.next_checkpoint += checkpoint_every
+                checkpoint(self.rows, self.elapsed())
             return time.perf_counter() - self.started < minutes * 60
 
     curves = Curves()
-    started = time.perf_counter()
-    model.learn(total_timesteps=steps, callback=curves)
-    seconds = time.perf_counter() - started
+    left = max(0, steps - model.num_timesteps)
+    if left:
+        model.learn(total_timesteps=left, callback=curves, reset_num_timesteps=model.num_timesteps == 0)
+    seconds = curves.elapsed()
     venv.close()
-    name = run_name(spec, seed)
+    if model.num_timesteps < steps:  # stopped by the clock: the checkpoint is where the next sitting starts
+        if checkpoint_every:
+            checkpoint(curves.rows, seconds, probing=False)
+        print(f"{name}: stopped at {model.num_timesteps} of {steps} steps after {seconds:.0f} s", flush=True)
+        return {"name": name, "timesteps": int(model.num_timesteps), "finished": False}
     out.mkdir(parents=True, exist_ok=True)
     model.save(out / f"{name}.zip")
     t = time.perf_counter()
@@ -162,12 +209,21 @@ def train(spec: dict, steps: int, seed: int, envs: int = 2, vec: str = "subproc"
             "episodes": len(curves.rows), "curve": curves.rows, "test_projects": evaluate_on,
             "test_makespans": makespans, "eval_seconds": round(time.perf_counter() - t, 1),
             "torch": torch.__version__}
-    (out / f"{name}.json").write_text(json.dumps(data, separators=(",", ":")))
+    if past["probes"] or probe:
+        data["probe_projects"], data["probes"] = probe, past["probes"]
+    _write_atomic(out / f"{name}.json", json.dumps(data, separators=(",", ":")))
     finished = [m for m in makespans if m is not None]
     print(f"{name}: {model.num_timesteps} steps in {seconds:.0f} s ({model.num_timesteps / seconds:.0f}/s), "
           f"test mean {np.mean(finished) if finished else float('nan'):.1f} ({len(finished)}/{len(makespans)} finished)",
           flush=True)
     return data
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    """``text`` to ``path`` by way of a temporary beside it, so an interrupted write leaves the old file."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
 
 
 _PROJECTS: dict[tuple[int, bool], object] = {}
@@ -344,6 +400,13 @@ def main() -> None:
     p.add_argument("--vec", choices=("subproc", "dummy"), default="subproc")
     p.add_argument("--projects", default="0..99", help="test projects to evaluate on afterwards")
     p.add_argument("--out", type=Path, default=RUNS, help="where the run goes (the longer runs: results/long)")
+    p.add_argument("--checkpoint-every", type=int, default=0,
+                   help="steps between checkpoints (0: none); a run with one goes on from it when started again")
+    p.add_argument("--probe", default="", help="projects to evaluate at each checkpoint (a held-out curve)")
+    p = sub.add_parser("deciding", help="the deciding runs, one after another, each going on from its checkpoint")
+    p.add_argument("--steps", type=int, default=DECIDING_STEPS)
+    p.add_argument("--minutes", type=float, default=60.0, help="this sitting's wall-clock budget for all of them")
+    p.add_argument("--only", help="a comma-separated subset of the runs' names")
     p = sub.add_parser("evaluate")
     p.add_argument("model", type=Path)
     p.add_argument("--projects", default="0..99")
@@ -362,7 +425,10 @@ def main() -> None:
     if args.command == "train":
         spec = env_spec(args.algo, args.distances, args.query, args.reward, args.state)
         train(spec, args.steps, args.seed, args.envs, args.vec, args.minutes, out=args.out,
-              evaluate_on=parse_range(args.projects))
+              evaluate_on=parse_range(args.projects), checkpoint_every=args.checkpoint_every,
+              probe=parse_range(args.probe) if args.probe else None)
+    elif args.command == "deciding":
+        deciding(args.steps, args.minutes, args.only.split(",") if args.only else None)
     elif args.command == "evaluate":
         evaluate(args.model, parse_range(args.projects))
     elif args.command == "baselines":
@@ -378,6 +444,38 @@ def main() -> None:
         from report import report
 
         report()
+
+
+#: the deciding runs' budget per run, their checkpoints' spacing and the test projects each checkpoint is probed
+#: on (a held-out learning curve; the finished run is evaluated on all of TEST)
+DECIDING_STEPS = 2_000_000
+DECIDING_EVERY = 100_000
+DECIDING_PROBE = TEST[:30]
+DECIDING = RESULTS / "deciding"
+
+
+def deciding_runs() -> list[tuple[dict, int]]:
+    """The paper's configuration (PPO, every time step, eq. 6, the paper's state, no mask): first the control
+    without distances, then with them, 5 seeds each; A2C after them, 3 seeds each."""
+    runs = [(env_spec("ppo", distances, "step", "expanded", "paper"), seed) for distances in (False, True)
+            for seed in range(5)]
+    return runs + [(env_spec("a2c", distances, "step", "expanded", "paper"), seed) for distances in (False, True)
+                   for seed in range(3)]
+
+
+def deciding(steps: int, minutes: float, only: list[str] | None = None) -> None:
+    """The deciding runs in order within ``minutes`` of wall time: a finished run is skipped, an unfinished one
+    goes on from its checkpoint (one env process: the machine's other core stays free)."""
+    started = time.perf_counter()
+    for spec, seed in deciding_runs():
+        name = run_name(spec, seed)
+        if (only and name not in only) or (DECIDING / f"{name}.json").exists():
+            continue
+        left = minutes - (time.perf_counter() - started) / 60
+        if left <= 1:
+            break
+        train(spec, steps, seed, envs=2, vec="dummy", minutes=left, out=DECIDING, evaluate_on=TEST,
+              checkpoint_every=DECIDING_EVERY, probe=DECIDING_PROBE)
 
 
 def run_all(steps: int) -> None:
