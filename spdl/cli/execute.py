@@ -135,6 +135,37 @@ def too_many(episodes: int, policies: int) -> None:
                          f"more than the {MAX_EPISODES:,} one run may have; give fewer episodes (-n) or policies (-p)")
 
 
+def deadline_arg(text: str) -> str:
+    """A project deadline as given (``720``, ``12 min``); its unit is converted once the model is loaded."""
+    if not text.strip() or len(text) > 60:
+        raise argparse.ArgumentTypeError(f"a deadline is a time such as `720` or `12 min`, not `{text[:40]}`")
+    return text.strip()
+
+
+def deadline_value(text: str, unit: str) -> float:
+    """``text`` (a number in the model's time unit ``unit``, or a number and a time unit) in model time units;
+    a usage error saying what a deadline looks like otherwise."""
+    from spdl.lang.units import TIME, UnitError, UnitSystem
+
+    number, _, written = text.partition(" ")
+    try:
+        value = float(number)
+    except ValueError:
+        raise UsageError(f"--deadline: a time such as `720` or `12 min`, not `{text[:40]}`") from None
+    factor = 1.0
+    if written.strip():
+        try:
+            factor, dim = UnitSystem(time=unit).convert(written.strip())
+        except UnitError as failure:
+            raise UsageError(f"--deadline: {failure}") from None
+        if dim != TIME:
+            raise UsageError(f"--deadline: `{written.strip()}` is not a unit of time")
+    value *= factor
+    if not (value >= 0 and value < float("inf")):
+        raise UsageError(f"--deadline: a finite time of at least 0, not `{text[:40]}`")
+    return value
+
+
 def ray_arg(text: str) -> str:
     return text.strip() or "local"
 
@@ -151,9 +182,11 @@ def cmd_execute(args) -> int:
     if loaded is None:
         return EXIT_ERRORS
     model, sources = loaded
+    deadline = deadline_value(args.deadline, model.units.time) if getattr(args, "deadline", None) else None
     options = ExecuteOptions(duration=args.duration, threshold=args.threshold, replan_time=args.replan_time,
                              plan_time=args.plan_time, commit=args.commit, max_replans=args.max_replans,
-                             durations=args.durations, jobs=args.jobs, scenario=args.scenario, query=args.query)
+                             durations=args.durations, jobs=args.jobs, scenario=args.scenario, query=args.query,
+                             deadline=deadline)
     results = run_policies(args, model, sources, names, options)
     if results is None:
         return EXIT_ERRORS
@@ -161,7 +194,7 @@ def cmd_execute(args) -> int:
     summaries = [r.summary(args.seed) for r in results]  # each says its commit rule
     if args.plot:
         plot_ecdf(args.plot, {r.policy: r.makespans for r in results},
-                  f"{model.name or args.file}: makespan over {args.episodes} episodes", unit)
+                  f"{model.name or args.file}: makespan over {args.episodes} episodes", unit, deadline=deadline)
     if args.format == "json":
         policies = []
         for r, s in zip(results, summaries, strict=True):
@@ -172,7 +205,8 @@ def cmd_execute(args) -> int:
         print_json({"model": model.name, "episodes": args.episodes, "seed": args.seed, "time_unit": unit,
                     "jobs": episode_jobs(model, options), "durations": args.durations, "query": args.query,
                     "duration": args.duration, "threshold": args.threshold, "replan_time": args.replan_time,
-                    "plan_time": args.plan_time, "workers": args.workers, "ray": args.ray, "policies": policies})
+                    "plan_time": args.plan_time, "workers": args.workers, "ray": args.ray, "deadline": deadline,
+                    "policies": policies})
     else:
         rows = []
         for s in summaries:
@@ -185,6 +219,12 @@ def cmd_execute(args) -> int:
                  f"{episode_text(model, options)}, plans on {args.duration}")
         print_table(args, title, ("policy", "commit", "done", "mean", "95% CI", "std", "p50", "p90", "p99",
                                   "replans/ep", "planning [s]"), rows, justify=("left", "left") + ("right",) * 9)
+        if deadline is not None:
+            print()
+            print_table(args, f"the project's deadline {significant(deadline)} {unit}: episodes ending after it "
+                        f"(one that did not complete counts as missing it), and the lateness past it [{unit}]",
+                        ("policy", "missed", "P(miss)", "95% CI", "mean", "p50", "p95", "max"), deadline_rows(summaries),
+                        justify=("left",) + ("right",) * 7)
         late_rows = lateness_rows(summaries)
         if late_rows:
             print()
@@ -275,10 +315,24 @@ def lateness_rows(summaries: list[dict]) -> list[list[str]]:
     return rows
 
 
-def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str) -> None:
+def deadline_rows(summaries: list[dict]) -> list[list[str]]:
+    """One row per policy of its ``deadline`` risk."""
+    rows = []
+    for s in summaries:
+        d = s["deadline"]
+        ci = d["p_miss_ci"]
+        rows.append([s["policy"], f"{d['missed']}/{d['episodes']}",
+                     "-" if d["p_miss"] is None else f"{d['p_miss'] * 100:.1f} %",
+                     "-" if ci is None else f"[{ci[0] * 100:.1f}, {ci[1] * 100:.1f}] %", significant(d["mean"]),
+                     significant(d["p50"]), significant(d["p95"]), significant(d["max"])])
+    return rows
+
+
+def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str, deadline: float | None = None) -> None:
     """The empirical CDFs of the policies' makespans, side by side on one axis. Policies with the same
     makespans share one line, named ``replay = replan = ect`` in the legend (else one would hide the
-    others unseen); lines that still overlap in places differ in style and width, so each stays visible."""
+    others unseen); lines that still overlap in places differ in style and width, so each stays visible.
+    ``deadline``: a vertical line there (where each curve crosses it is the share on time)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -302,6 +356,8 @@ def plot_ecdf(path: str, samples: dict[str, list[float]], title: str, unit: str)
         style, width = styles[k % len(styles)]
         label = " = ".join(names) + f" (mean {a.mean():.1f}" + (", the same makespans)" if len(names) > 1 else ")")
         ax.step(a, np.arange(1, len(a) + 1) / len(a), where="post", label=label, linestyle=style, linewidth=width)
+    if deadline is not None:
+        ax.axvline(deadline, color="black", linewidth=1.0, alpha=0.7, label=f"deadline {deadline:g} {unit}")
     ax.set_xlabel(f"makespan [{unit}]")
     ax.set_ylabel("share of episodes ≤ makespan")
     ax.set_title(title)
@@ -361,6 +417,9 @@ def add_commands(command) -> None:
     p.add_argument("--ray", type=ray_arg, default=None, metavar="ADDRESS",
                    help="run the episodes on Ray (pip install 'spdl[ray]'): local (a Ray on this machine with "
                         "--workers CPUs), auto (the cluster this machine is in), or a cluster address")
+    p.add_argument("--deadline", type=deadline_arg, metavar="TIME",
+                   help="a deadline for the whole project (`720`: model time units, or `12 min`): per policy the "
+                        "probability of ending after it, with a 95%% interval, and the lateness past it")
     p.add_argument("--plot", metavar="FILE", help="draw the policies' makespan ECDFs to a .png, .svg or .pdf file")
     p.add_argument("--format", choices=("text", "json"), default="text",
                    help="text (tables, default) or json (statistics, every makespan, and per job with a due date, "

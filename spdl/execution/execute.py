@@ -54,7 +54,7 @@ from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.execution import MAX_EPISODES, executor
 from spdl.execution import lateness as late
 from spdl.execution.plan import Justified, PlanBroken, PlanFollower, charges_left, left_justify, plan, restrict
-from spdl.execution.stats import summarize
+from spdl.execution.stats import share_interval, summarize
 from spdl.scheduling.follow import planned_charges
 from spdl.scheduling.rules import ECTRule, play
 from spdl.scheduling.schedule import Schedule
@@ -116,6 +116,9 @@ class ExecuteOptions:
     #: the commit rule every policy runs under; ``None``: each its own (replay and replan early, the rules
     #: and the MDP idle: :attr:`spdl.registry.PolicySpec.commit`)
     commit: str | None = None
+    #: a deadline for the whole project (model time units): each policy's probability of ending after it (an
+    #: episode that did not complete counts as missing it) and its lateness past it; ``None``: not measured
+    deadline: float | None = None
     #: keep each replan's snapshot, snapshot model and schedule in the episode (tests, debugging)
     trace: bool = False
     #: keep each episode's trajectory
@@ -473,6 +476,8 @@ class PolicyResult:
     #: what its episodes measured lateness against, and the tick they measured it in
     bounds: list[late.Bound] = field(default_factory=list)
     tick: float = 1.0
+    #: the project's deadline the summary measures against (:attr:`ExecuteOptions.deadline`)
+    deadline: float | None = None
 
     @property
     def makespans(self) -> list[float]:
@@ -538,7 +543,23 @@ class PolicyResult:
             out["solves"], out["optimal"] = self.solves, self.optimal
         if self.bounds:
             out["lateness"] = self.lateness()
+        if self.deadline is not None:
+            out["deadline"] = self.deadline_risk()
         return out
+
+    def deadline_risk(self) -> dict[str, Any]:
+        """Against the project's deadline: ``missed`` episodes of ``episodes`` (one that did not complete counts
+        as missed), ``p_miss`` with its 95 % Wilson interval, and the lateness past it over the completed
+        episodes (on time counts 0; ``mean``, ``p50``, ``p95``, ``max``)."""
+        assert self.deadline is not None
+        total = len(self.episodes) + len(self.errors)
+        past = [max(0.0, m - self.deadline) for m in self.makespans]
+        missed = sum(x > 0 for x in past) + self.failures
+        a = np.asarray(past, dtype=float)
+        spread = ({"mean": float(a.mean()), "p50": float(np.percentile(a, 50)), "p95": float(np.percentile(a, 95)),
+                   "max": float(a.max())} if len(a) else {"mean": None, "p50": None, "p95": None, "max": None})
+        return {"at": self.deadline, "episodes": total, "missed": missed, "incomplete": self.failures,
+                "p_miss": missed / total if total else None, "p_miss_ci": share_interval(missed, total), **spread}
 
 
 def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, *,
@@ -557,6 +578,8 @@ def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, 
         raise ValueError(f"jobs is one of {', '.join(JOBS)}, not `{options.jobs}`")
     if options.query not in QUERIES:
         raise ValueError(f"query is one of {', '.join(QUERIES)}, not `{options.query}`")
+    if options.deadline is not None and not (math.isfinite(options.deadline) and options.deadline >= 0):
+        raise ValueError(f"a deadline is a finite time of at least 0, not {options.deadline}")
     if options.durations != "sample":
         from spdl.distributions import check_statistic
 
@@ -598,7 +621,8 @@ def execute(model: ir.Model, policies: list[str], episodes: int, seed: int = 0, 
         seconds = time.perf_counter() - started
         done = [o.value for o in outcomes if o.ok]
         errors = [(o.index, items[o.index][1], o.error or "", o.traceback or "") for o in outcomes if not o.ok]
-        result = PolicyResult(name, done, errors, seconds, commit=context.commit, bounds=bounds, tick=tick)
+        result = PolicyResult(name, done, errors, seconds, commit=context.commit, bounds=bounds, tick=tick,
+                              deadline=options.deadline)
         if planned:
             result.plan_status, result.plan_seconds = result_plan
             result.plan_makespan = context.plan.makespan if context.plan is not None else None

@@ -65,3 +65,18 @@ def _order_interval(a: np.ndarray, q: float) -> list[float]:
     half = Z95 * math.sqrt(n * q * (1 - q))
     low, high = max(0, math.floor(n * q - half)), min(n - 1, math.ceil(n * q + half))
     return [float(a[low]), float(a[high])]
+
+
+def share_interval(hits: int, n: int, z: float = Z95) -> list[float] | None:
+    """The Wilson score interval (95 % by default) of a share ``hits / n``: it stays inside [0, 1] and is not
+    empty at 0 or n hits, where the normal interval collapses (a deadline never missed in 100 episodes is not
+    a certainty)."""
+    if n <= 0:
+        return None
+    if hits <= 0 or hits >= n:  # the closed form at the ends, exactly: [0, z²/(n+z²)] and [n/(n+z²), 1]
+        edge = z * z / (n + z * z)
+        return [0.0, edge] if hits <= 0 else [1.0 - edge, 1.0]
+    p = hits / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return [max(0.0, centre - half), min(1.0, centre + half)]

@@ -100,3 +100,59 @@ def test_the_command_reports_lateness_in_the_table_and_the_json(tmp_path):
     for policy in data["policies"]:
         assert [(x["job"], x["bound"]) for x in policy["lateness"]] == [("j", "due"), ("j", "window")]
         assert {"p_late", "mean", "p50", "p95", "max", "episodes"} <= set(policy["lateness"][0])
+
+
+# ------------------------------------------------------------------ the project's deadline
+def test_the_project_deadline_risk_is_the_share_of_episodes_past_it():
+    """COIN ends at 2 s or 6 s, a fair coin: against a deadline of 4 s about half miss, each by 2 s."""
+    n = 400
+    options = ExecuteOptions(plan_time=0.5, replan_time=0.2, deadline=4.0)
+    (result,) = execute(spdl.loads(COIN), ["ect"], n, 7, options=options)
+    risk = result.summary()["deadline"]
+    misses = sum(m > 4.0 for m in result.makespans)
+    assert risk["missed"] == misses and risk["episodes"] == n and risk["incomplete"] == 0
+    assert risk["p_miss"] == misses / n and abs(risk["p_miss"] - 0.5) < 3.3 * math.sqrt(0.25 / n)
+    low, high = risk["p_miss_ci"]
+    assert low < risk["p_miss"] < high and high - low < 0.11
+    assert risk["max"] == 2.0 and risk["mean"] == pytest.approx(2.0 * risk["p_miss"])
+    # at the longer end and beyond: never missed, and the interval still says it is a sample
+    (result,) = execute(spdl.loads(COIN), ["ect"], 50, 7, options=ExecuteOptions(plan_time=0.5, deadline=6.0))
+    risk = result.summary()["deadline"]
+    assert risk["missed"] == 0 and risk["p_miss"] == 0.0 and risk["max"] == 0.0
+    assert risk["p_miss_ci"][0] == 0.0 and 0.05 < risk["p_miss_ci"][1] < 0.1
+
+
+def test_no_deadline_no_risk_and_a_bad_one_is_refused():
+    (result,) = execute(spdl.loads(COIN), ["ect"], 5, 7, options=FAST)
+    assert "deadline" not in result.summary()
+    with pytest.raises(ValueError, match="deadline"):
+        execute(spdl.loads(COIN), ["ect"], 5, 7, options=ExecuteOptions(deadline=-1.0))
+
+
+def test_the_command_reports_the_deadline_in_its_units(tmp_path):
+    """`--deadline 0.1 min` is 6 s in a model of seconds: the table, the JSON and bad input as one line."""
+    path = tmp_path / "coin.spd"
+    path.write_text(COIN)
+    run = [sys.executable, "-m", "spdl", "execute", str(path), "-p", "ect", "-n", "30"]
+    text = subprocess.run(run + ["--deadline", "4"], capture_output=True, text=True, check=False)
+    assert text.returncode == 0, text.stderr
+    assert "the project's deadline 4 s" in text.stdout and "P(miss)" in text.stdout
+    done = subprocess.run(run + ["--deadline", "0.1 min", "--format", "json"], capture_output=True, text=True,
+                          check=False)
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    assert data["deadline"] == pytest.approx(6.0)
+    (policy,) = data["policies"]
+    assert policy["deadline"]["missed"] == 0 and policy["deadline"]["at"] == pytest.approx(6.0)
+    for bad, said in (("4 m", "not a unit of time"), ("soon", "a time such as"), ("4 fortnights", "unknown unit")):
+        failed = subprocess.run(run + ["--deadline", bad], capture_output=True, text=True, check=False)
+        assert failed.returncode != 0 and said in failed.stderr and "Traceback" not in failed.stderr
+
+
+def test_the_share_interval_is_wilson_s():
+    from spdl.execution.stats import share_interval
+
+    low, high = share_interval(5, 40)  # the textbook case: 5 of 40
+    assert low == pytest.approx(0.05460, abs=1e-4) and high == pytest.approx(0.26112, abs=1e-4)
+    assert share_interval(0, 40) == [0.0, pytest.approx(1.959963984540054**2 / (40 + 1.959963984540054**2))]
+    assert share_interval(40, 40)[1] == 1.0 and share_interval(0, 0) is None
