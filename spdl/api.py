@@ -7,6 +7,7 @@ and :func:`mdp` here; the CLI only parses arguments and prints.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -497,16 +498,20 @@ class MdpResult:
 def mdp(model: ir.Model | str | os.PathLike[str], *, state=None, max_states: int | None = None,
         tick: float | None = None, commit: str = "early", restarts: str = "fold", advance: str = "event",
         tail: float = 1e-9, tolerance: float = 1e-10, force: bool = False, export: str | os.PathLike[str] | None = None,
-        progress: bool | None = None) -> MdpResult:
+        progress: bool | None = None, deadline: float | None = None) -> MdpResult:
     """Build the exact MDP of ``model`` (after ``state``), solve it, and optionally ``export`` it
-    (``.drn`` Storm, ``.tra`` PRISM, ``.npz`` numpy). Raises :class:`spdl.mdp.MdpError` when it cannot be
-    modelled or is too large, :class:`ArgumentError` for bad options."""
+    (``.drn`` Storm, ``.tra`` PRISM, ``.npz`` numpy). ``deadline`` (model time units): also the maximum
+    probability of finishing by then and the first decision of the policy that attains it (the summary's
+    ``deadline``). Raises :class:`spdl.mdp.MdpError` when it cannot be modelled or is too large,
+    :class:`ArgumentError` for bad options."""
     from spdl.mdp.build import MAX_STATES, MdpError, MdpOptions, build
     from spdl.mdp.policy import MdpPolicy
     from spdl.mdp.solve import solve as solve_mdp
 
     if export is not None and Path(export).suffix.lower() not in (".drn", ".tra", ".npz"):
         raise ArgumentError(f"the MDP is exported as a .drn, .tra or .npz file, not `{Path(export).suffix or export}`")
+    if deadline is not None and not (math.isfinite(deadline) and deadline >= 0):
+        raise ArgumentError(f"a deadline is a finite time of at least 0, not {deadline}")
     options = MdpOptions(max_states=MAX_STATES if max_states is None else max_states, tick=tick, commit=commit,
                          restarts=restarts, advance=advance, tail=tail, progress=progress)
     try:
@@ -525,6 +530,13 @@ def mdp(model: ir.Model | str | os.PathLike[str], *, state=None, max_states: int
 
         written = list(write(built, export, solution) or [])
     data = _mdp_summary(built, solution, policy)
+    if deadline is not None:
+        from spdl.mdp.solve import deadline_probability
+
+        bounded = deadline_probability(built, deadline)
+        data["deadline"] = {"at": deadline, "ticks": bounded.ticks, "probability": bounded.value(built.init),
+                            "first": built.problem.describe_label(built.choice_labels[bounded.first]) if bounded.first >= 0 else None,
+                            "solve_seconds": round(bounded.seconds, 6)}
     if written:
         data["written"] = written
     return MdpResult(built, solution, policy, data, written)

@@ -648,3 +648,34 @@ def small_probability_arg(text: str) -> float:
     if not 0 <= value < 0.01:
         raise argparse.ArgumentTypeError(f"expected a number in [0, 0.01), not `{text}`")
     return value
+
+
+def deadline_arg(text: str) -> str:
+    """A project deadline as given (``720``, ``12 min``); its unit is converted once the model is loaded."""
+    if not text.strip() or len(text) > 60:
+        raise argparse.ArgumentTypeError(f"a deadline is a time such as `720` or `12 min`, not `{text[:40]}`")
+    return text.strip()
+
+
+def deadline_value(text: str, unit: str) -> float:
+    """``text`` (a number in the model's time unit ``unit``, or a number and a time unit) in model time units;
+    a usage error saying what a deadline looks like otherwise."""
+    from spdl.lang.units import TIME, UnitError, UnitSystem
+
+    number, _, written = text.partition(" ")
+    try:
+        value = float(number)
+    except ValueError:
+        raise UsageError(f"--deadline: a time such as `720` or `12 min`, not `{text[:40]}`") from None
+    factor = 1.0
+    if written.strip():
+        try:
+            factor, dim = UnitSystem(time=unit).convert(written.strip())
+        except UnitError as failure:
+            raise UsageError(f"--deadline: {failure}") from None
+        if dim != TIME:
+            raise UsageError(f"--deadline: `{written.strip()}` is not a unit of time")
+    value *= factor
+    if not (value >= 0 and value < float("inf")):
+        raise UsageError(f"--deadline: a finite time of at least 0, not `{text[:40]}`")
+    return value

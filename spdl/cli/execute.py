@@ -20,6 +20,9 @@ from spdl.cli.common import (
     UsageError,
     check_output_path,
     count_arg,
+    count_upto,
+    deadline_arg,
+    deadline_value,
     duration_arg,
     episodes_arg,
     load_model,
@@ -135,35 +138,15 @@ def too_many(episodes: int, policies: int) -> None:
                          f"more than the {MAX_EPISODES:,} one run may have; give fewer episodes (-n) or policies (-p)")
 
 
-def deadline_arg(text: str) -> str:
-    """A project deadline as given (``720``, ``12 min``); its unit is converted once the model is loaded."""
-    if not text.strip() or len(text) > 60:
-        raise argparse.ArgumentTypeError(f"a deadline is a time such as `720` or `12 min`, not `{text[:40]}`")
-    return text.strip()
+#: the most sampled futures a replan is judged on (each follows two plans to the end of the snapshot)
+MAX_FUTURES = 1000
 
 
-def deadline_value(text: str, unit: str) -> float:
-    """``text`` (a number in the model's time unit ``unit``, or a number and a time unit) in model time units;
-    a usage error saying what a deadline looks like otherwise."""
-    from spdl.lang.units import TIME, UnitError, UnitSystem
-
-    number, _, written = text.partition(" ")
-    try:
-        value = float(number)
-    except ValueError:
-        raise UsageError(f"--deadline: a time such as `720` or `12 min`, not `{text[:40]}`") from None
-    factor = 1.0
-    if written.strip():
-        try:
-            factor, dim = UnitSystem(time=unit).convert(written.strip())
-        except UnitError as failure:
-            raise UsageError(f"--deadline: {failure}") from None
-        if dim != TIME:
-            raise UsageError(f"--deadline: `{written.strip()}` is not a unit of time")
-    value *= factor
-    if not (value >= 0 and value < float("inf")):
-        raise UsageError(f"--deadline: a finite time of at least 0, not `{text[:40]}`")
-    return value
+def futures_arg(text: str) -> int:
+    """``--replan-futures``: 0 (every replan is taken) to :data:`MAX_FUTURES`."""
+    if text.strip() == "0":
+        return 0
+    return count_upto(MAX_FUTURES, "futures", "16 tell plans apart to a few seconds on the truss")(text)
 
 
 def ray_arg(text: str) -> str:
@@ -186,7 +169,7 @@ def cmd_execute(args) -> int:
     options = ExecuteOptions(duration=args.duration, threshold=args.threshold, replan_time=args.replan_time,
                              plan_time=args.plan_time, commit=args.commit, max_replans=args.max_replans,
                              durations=args.durations, jobs=args.jobs, scenario=args.scenario, query=args.query,
-                             deadline=deadline)
+                             deadline=deadline, replan_futures=getattr(args, "replan_futures", 16))
     results = run_policies(args, model, sources, names, options)
     if results is None:
         return EXIT_ERRORS
@@ -408,6 +391,10 @@ def add_commands(command) -> None:
     p.add_argument("--plan-time", type=budget_arg, default=5.0, metavar="S",
                    help="budget for the initial plan, in deterministic seconds: CP-SAT's, and 400 steps of the "
                         "routes search per second before it (default 5)")
+    p.add_argument("--replan-futures", type=futures_arg, default=16, metavar="N",
+                   help="a replan replaces the plan only when it is better over N sampled futures of the snapshot "
+                        "(the same for both: fewer past --deadline, then a lower mean makespan); 0: always "
+                        "(default 16)")
     p.add_argument("--max-replans", type=count_arg, default=1000, metavar="N", help="replans per episode at most")
     p.add_argument("--commit", choices=registry.COMMITS, default=None,
                    help="when robots may be committed: idle (the online rule) or early (ahead, while busy); "

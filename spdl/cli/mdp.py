@@ -12,6 +12,8 @@ from spdl.cli.common import (
     atomic_output,
     check_output_path,
     count_arg,
+    deadline_arg,
+    deadline_value,
     error,
     load_with_state,
     num,
@@ -56,9 +58,11 @@ def cmd_mdp(args) -> int:
     exporting = atomic_output(args.output, replace=True if args.overwrite else files) if args.output else None
     with exporting or contextlib.nullcontext() as staged:
         try:
+            deadline = deadline_value(args.deadline, model.units.time) if args.deadline else None
             result = api.mdp(model, max_states=args.max_states, tick=args.tick, commit=args.commit,
                              restarts=args.restarts, advance=args.advance, tail=args.tail, tolerance=args.tolerance,
-                             force=args.force, export=staged.path if staged else None, progress=None)
+                             force=args.force, export=staged.path if staged else None, progress=None,
+                             deadline=deadline)
         except api.ArgumentError as failure:
             raise UsageError(str(failure)) from None
         except MdpError as failure:
@@ -93,6 +97,14 @@ def _print(args, data: dict) -> None:
         ("tick", f"{num(data['tick'])} {unit}"),
         ("expected makespan", f"{num(data['value'])} {unit} (minimum)"),
     ]
+    bounded = data.get("deadline")
+    if bounded is not None:
+        first = bounded["first"]
+        then = "" if first is None else (f"; its first decision: {first['action']} {first.get('job', '')}".rstrip()
+                                         + (f" ({first['plan']})" if first.get("plan") else ""))
+        rows.append((f"P(done by {num(bounded['at'])} {unit})",
+                     f"{num(bounded['probability'])} (maximum over policies that know the time left; "
+                     f"{bounded['ticks']:,} ticks, {bounded['solve_seconds']:.3f} s){then}"))
     rows += [("note", n) for n in data["notes"]]
     rows += [("written", w) for w in data.get("written", [])]
     title = "MDP" + (f" of {data['model']}" if data.get("model") else "")
@@ -120,6 +132,9 @@ def add_commands(command) -> None:
                    help="build from a snapshot: jobs done or in progress, robots moved or down")
     p.add_argument("--format", choices=("text", "json"), default="text",
                    help='text (default) or json: {"states", "choices", "transitions", "value", "policy": [...]}')
+    p.add_argument("--deadline", type=deadline_arg, metavar="TIME",
+                   help="also the maximum probability of finishing by TIME (`60`: model time units, or `1 min`), "
+                        "Storm's Pmax=? [F{\"time\"}<=TIME \"done\"]")
     p.add_argument("--tick", type=positive_arg, metavar="T", help="the tick in model time units (default: the model's)")
     p.add_argument("--commit", choices=("early", "ready"), default="early",
                    help="early (default): robots may be committed to a job before its predecessors are done, one "

@@ -178,3 +178,110 @@ def extract_policy(mdp: Mdp, values: np.ndarray) -> np.ndarray:
     advance = np.array([mdp.choice_labels[c][0] == ADVANCE for c in good[last]], dtype=bool)
     policy[states[advance]] = good[last][advance]
     return policy
+
+
+# ------------------------------------------------------------------ deadlines
+#: a deadline solve touches every transition once per tick of the deadline: at most this many in all
+MAX_DEADLINE_WORK = 400_000_000
+#: and keeps the probabilities of as many ticks back as the longest choice takes: at most this many values
+MAX_DEADLINE_MEMORY = 50_000_000
+
+
+@dataclass
+class DeadlineSolution:
+    """The maximum probability of finishing by a deadline (Storm's ``Pmax=? [F{"time"}<=T "done"]``)."""
+
+    #: the deadline (model time units) and the whole ticks it allows
+    deadline: float
+    ticks: int
+    #: per state, the maximum probability of every job done within ``ticks`` from it
+    probability: np.ndarray
+    #: the optimal choice (a row) of the initial state with the whole deadline ahead
+    first: int
+    seconds: float
+
+    def value(self, s: int) -> float:
+        return float(self.probability[s])
+
+
+def _group_max(q: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    out = np.zeros(len(starts))
+    nonempty = counts > 0
+    if nonempty.any():
+        out[nonempty] = np.maximum.reduceat(q, starts[nonempty])
+    return out
+
+
+def deadline_probability(mdp: Mdp, deadline: float, max_work: int = MAX_DEADLINE_WORK,
+                         max_memory: int = MAX_DEADLINE_MEMORY) -> DeadlineSolution:
+    """The maximum probability of finishing within ``deadline`` from each state, by backward induction over
+    the time left: ``P_t(done) = 1``; ``P_t(s) = max_c sum_s' P(c, s') P_{t - d(c)}(s')`` with ``d(c)`` the
+    ticks choice ``c`` takes and ``P_t = 0`` for ``t < 0`` (a choice that overruns the deadline cannot make
+    it). Choices that take no time (commitments) are solved within the same ``t`` by repeating them until
+    nothing changes (they never form a cycle: each commits a robot or starts a job). Once the probabilities
+    have not changed for as many ticks as the longest choice spans, no later tick changes them, and the
+    solve stops there. The time left is part of the optimal policy's state; the first decision from the
+    initial state is kept. Exact: no tolerance."""
+    from spdl.mdp.build import MdpError
+
+    started = time.perf_counter()
+    tick = mdp.tick
+    ticks = int(np.floor(deadline / tick + 1e-9))
+    steps = np.rint(mdp.costs / tick)
+    if len(steps) and float(np.max(np.abs(steps * tick - mdp.costs))) > 1e-6 * max(1.0, tick):
+        raise MdpError("a choice of the MDP does not take a whole number of ticks; build it with --tick that divides "
+                       "every duration")
+    steps = steps.astype(np.int64)
+    n = mdp.n_states
+    per_tick = max(1, mdp.n_transitions)
+    depth = int(steps.max()) if len(steps) else 0
+    window = min(depth, ticks) + 1
+    if window * n > max_memory:
+        raise MdpError(f"the longest choice spans {depth:,} ticks of {n:,} states: {window * n:,} values to keep, "
+                       f"more than {max_memory:,}; coarsen --tick")
+    groups = mdp.row_groups
+    starts, counts = groups[:-1], np.diff(groups)
+    matrix = mdp.matrix.tocsr()
+    timed = {int(c): np.flatnonzero(steps == c) for c in np.unique(steps[steps > 0])}
+    timed_matrix = {c: matrix[rows] for c, rows in timed.items()}
+    instant = np.flatnonzero(steps == 0)
+    instant_matrix = matrix[instant]
+    past = np.zeros((window, n))
+    q = np.zeros(mdp.n_choices)
+    current = np.zeros(n)
+    first = -1
+    unchanged = 0  # ticks in a row whose probabilities equal the tick before's
+    for t in range(ticks + 1):
+        if (t + 1) * per_tick > max_work:
+            raise MdpError(f"the deadline is {ticks:,} ticks of a {mdp.n_transitions:,}-transition MDP, and the "
+                           f"probabilities still change after {t:,} ticks ({t * per_tick:,} updates, the most one "
+                           f"solve makes is {max_work:,}); coarsen --tick or give a smaller model")
+        q[:] = 0.0
+        for c, rows in timed.items():
+            if c <= t:
+                q[rows] = timed_matrix[c] @ past[(t - c) % window]
+        current = np.zeros(n)
+        if mdp.done >= 0:
+            current[mdp.done] = 1.0
+        for _ in range(n + 1):  # the commitments' chains, at most one state long each pass
+            if len(instant):
+                q[instant] = instant_matrix @ current
+            new = _group_max(q, starts, counts)
+            if mdp.done >= 0:
+                new[mdp.done] = 1.0
+            if np.array_equal(new, current):
+                break
+            current = new
+        unchanged = unchanged + 1 if t and np.array_equal(current, past[(t - 1) % window]) else 0
+        past[t % window] = current
+        # as many ticks alike as the longest choice looks back: every later tick repeats this one exactly
+        last = t == ticks or unchanged >= window
+        if last and n:
+            s = mdp.init
+            rows = np.arange(groups[s], groups[s + 1])
+            if len(rows):
+                best = q[rows].max()
+                first = int(rows[np.flatnonzero(q[rows] >= best - 1e-12)[0]])
+        if last:
+            break
+    return DeadlineSolution(deadline, ticks, current, first, time.perf_counter() - started)

@@ -38,3 +38,25 @@ def test_storm_rmin_equals_our_value(name, tmp_path):
         assert solution.method == "value iteration" and solution.residual < 1e-9
     else:
         assert solution.method == "backward induction"
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_storm_pmax_by_a_deadline_equals_ours(name, tmp_path):
+    """Storm's reward-bounded reachability ``Pmax=? [F{"time"}<=T "done"]`` on the exported DRN is spdl's
+    deadline probability, at deadlines from hopeless to nearly sure."""
+    import stormpy
+
+    import spdl
+    from spdl.mdp.solve import deadline_probability
+
+    source, options = CASES[name]
+    model = spdl.load(source) if not isinstance(source, str) else spdl.loads(source)
+    mdp, solution, _ = mdp_of(model, **options)
+    path = tmp_path / "m.drn"
+    write_drn(mdp, path)
+    built = stormpy.build_model_from_drn(str(path))
+    mean = solution.value()
+    for deadline in (0.5 * mean, 0.9 * mean, mean, 1.2 * mean, 2 * mean):
+        prop = stormpy.parse_properties(f'Pmax=? [F{{"time"}}<={deadline} "done"]')[0]
+        theirs = stormpy.model_checking(built, prop, only_initial_states=True).get_value(built.initial_states[0])
+        assert deadline_probability(mdp, deadline).value(mdp.init) == pytest.approx(theirs, abs=1e-9)
