@@ -105,6 +105,9 @@ class ExecuteOptions:
     threshold: str = "10%"
     #: deterministic seconds of CP-SAT per replan (about seconds of one core)
     replan_time: float = 0.5
+    #: a replan replaces the plan only when it is better on this many sampled futures of the snapshot (the same
+    #: futures for both: the mean makespan, after the share past ``deadline`` when one is set); 0: always
+    replan_futures: int = 16
     #: deterministic seconds of CP-SAT for the initial plan
     plan_time: float = 5.0
     #: CP-SAT's seed (fixed for a run: the plans do not depend on the episode)
@@ -143,6 +146,8 @@ class Replan:
     seconds: float
     status: str
     makespan: float | None = None
+    #: the mean makespans of the plan being followed and of the replan over the sampled futures
+    futures: tuple[float, float] | None = None
     snapshot: Any = None
     model: ir.Model | None = None
     schedule: Schedule | None = None
@@ -343,6 +348,10 @@ class PlanRunner:
         planned: dict[int, int] = {sim.jobs[j].index: self.justified.end[names[j]]
                                    for j in range(sim.n) if names[j] in self.justified.end}
         while not sim.finished:
+            if not self.replan:
+                deviations, episode.stuck = follow_to_end(sim, follower, self.ect)
+                episode.deviations += deviations
+                break
             choice = follower.choose()
             if choice is not None:
                 sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
@@ -352,8 +361,7 @@ class PlanRunner:
                 if sim.rescue_charge():  # the plan's robots ran dry: a charge off the plan
                     episode.deviations += 1
                     continue
-                fallback = self.ect.choose(sim, lambda j, k: sim.startable(j, sim.jobs[j].options[k]),
-                                           sim.instance.max_options, False)
+                fallback = _fallback(sim, self.ect)
                 if fallback is None:
                     episode.stuck = sim.deadlock_reason()
                     break
@@ -445,17 +453,101 @@ class PlanRunner:
             episode.trace.append(record)
             return None
         schedule = justified.schedule.model_copy(update={"time": snapshot.time, "method": "cpsat"})
-        record.seconds = time.perf_counter() - started
         record.status = planned.status
         record.makespan = justified.makespan * sim.tick
-        if self.options.trace:
+        if self.options.trace:  # (the replan's schedule, followed or not)
             record.snapshot, record.model, record.schedule = snapshot, model, schedule
+        if self.options.replan_futures and hint is not None:
+            seeds = [np.random.SeedSequence(entropy=episode.seed, spawn_key=(FUTURES_KEY, episode.replans, k))
+                     for k in range(self.options.replan_futures if self.options.durations == "sample" else 1)]
+            kept = self._futures(model, hint, seeds)
+            new = self._futures(model, justified.schedule, seeds)
+            record.futures = (kept.mean, new.mean)
+            if not new.better_than(kept):
+                record.status = f"kept the plan ({planned.status} replan not better on {len(seeds)} futures)"
+                record.seconds = time.perf_counter() - started
+                episode.planning_seconds += record.seconds
+                episode.replans += 1
+                episode.trace.append(record)
+                return None
+        record.seconds = time.perf_counter() - started
         episode.trace.append(record)
         episode.replans += 1
         episode.planning_seconds += record.seconds
         index = self.sim_index
         untils = {index[p.job]: int(round(p.until / sim.tick)) for p in snapshot.in_progress}
         return schedule, justified, untils
+
+    def _futures(self, model: ir.Model, schedule: Schedule, seeds: list[np.random.SeedSequence]) -> Futures:
+        """``schedule`` followed on the snapshot ``model`` in each sampled future (``seeds``: independent of the
+        episode's own draws, so no policy sees the real future; the jobs in progress end as projected)."""
+        sim = Simulator(model, self.options.durations, commit=self.context.commit)
+        specs = sim.job_specs(model, {})
+        charges = planned_charges(sim.instance, schedule)
+        ends: list[float | None] = []
+        for seed in seeds:
+            sim.load(specs, max(1, len(specs)), np.random.default_rng(seed), charges=charges)
+            follow_to_end(sim, PlanFollower(sim, schedule), self.ect)
+            ends.append(sim.makespan() * sim.tick if sim.finished else None)
+        return Futures(ends, self.options.deadline)
+
+
+#: the spawn key that sets a replan's sampled futures apart from every other stream of an episode's seed
+FUTURES_KEY = 31
+
+
+@dataclass
+class Futures:
+    """A plan's makespans over sampled futures (``None``: it did not complete), and how two plans compare."""
+
+    ends: list[float | None]
+    deadline: float | None = None
+
+    @property
+    def mean(self) -> float:
+        done = [e for e in self.ends if e is not None]
+        return float(np.mean(done)) if len(done) == len(self.ends) and done else math.inf
+
+    @property
+    def missed(self) -> int:
+        return sum(e is None or (self.deadline is not None and e > self.deadline) for e in self.ends)
+
+    def better_than(self, other: Futures) -> bool:
+        """Fewer futures past the deadline (when one is set), then a lower mean makespan (by more than a
+        rounding: a tie keeps the plan being followed)."""
+        if self.deadline is not None and self.missed != other.missed:
+            return self.missed < other.missed
+        return self.mean < other.mean - 1e-9
+
+
+def _fallback(sim: Simulator, ect: ECTRule) -> tuple[int, int] | None:
+    """ECT's choice among what can start now: where a plan cannot be followed."""
+    return ect.choose(sim, lambda j, k: sim.startable(j, sim.jobs[j].options[k]), sim.instance.max_options, False)
+
+
+def follow_to_end(sim: Simulator, follower: PlanFollower, ect: ECTRule) -> tuple[int, str | None]:
+    """Follow a plan to the end of the episode: its decisions, a charge off the plan where its robots ran dry
+    and ECT's where it cannot be followed. The decisions taken off it, and why the episode got stuck (or
+    ``None``)."""
+    deviations = 0
+    while not sim.finished:
+        choice = follower.choose()
+        if choice is not None:
+            sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
+            continue
+        nxt = sim.next_event()
+        if nxt is None:
+            if sim.rescue_charge():
+                deviations += 1
+                continue
+            fallback = _fallback(sim, ect)
+            if fallback is None:
+                return deviations, sim.deadlock_reason()
+            deviations += 1
+            sim.assign(fallback[0], sim.jobs[fallback[0]].options[fallback[1]])
+            continue
+        sim.advance_to(nxt)
+    return deviations, None
 
 
 # ------------------------------------------------------------------ runs

@@ -75,6 +75,66 @@ def test_replan_after_forced_failures_gives_valid_plans():
     assert replans >= 4  # the failures were seen and replanned
 
 
+def test_a_replan_is_taken_only_when_better_on_the_sampled_futures():
+    """Each replan is judged on the same sampled futures as the plan being followed: it is taken only when
+    their mean makespan is lower, and kept out (the plan followed on) otherwise; 0 futures takes every one."""
+    model = spdl.loads(FAILING)
+    guarded = ExecuteOptions(plan_time=1.0, replan_time=0.2, trace=True, threshold="1", replan_futures=8)
+    schedule, _, _ = initial_plan(model, guarded)
+    runner = PlanRunner(Context(model, "replan", 0, guarded, schedule))
+    taken = kept = 0
+    for i in range(8):
+        episode = runner((i, executor.item_seed(3, i)))
+        assert episode.makespan is not None
+        for record in episode.trace:
+            if record.futures is None:
+                continue
+            followed, replanned = record.futures
+            if record.status.startswith("kept the plan"):
+                kept += 1
+                assert replanned >= followed - 1e-9
+            else:
+                taken += 1
+                assert replanned < followed
+    assert taken + kept >= 4
+    always = ExecuteOptions(plan_time=1.0, replan_time=0.2, trace=True, threshold="1", replan_futures=0)
+    runner = PlanRunner(Context(model, "replan", 0, always, schedule))
+    episode = runner((0, executor.item_seed(3, 0)))
+    assert episode.trace and all(r.futures is None and not r.status.startswith("kept") for r in episode.trace)
+
+
+def test_the_sampled_futures_leave_the_episode_s_own_draws_alone():
+    """A replan that is never taken leaves replan's episodes exactly replay's, draw for draw: the futures are
+    sampled from streams of their own, never from the episode's (which would also let a policy see them)."""
+    model = spdl.loads(FAILING)
+    options = ExecuteOptions(plan_time=1.0, replan_time=0.2, threshold="1", replan_futures=4)
+    schedule, _, _ = initial_plan(model, options)
+    replay = PlanRunner(Context(model, "replay", 0, options, schedule))
+    replan = PlanRunner(Context(model, "replan", 0, options, schedule))
+
+    class Never:  # a guard that never takes the replan: only the futures' sampling differs from replay
+        def __init__(self, ends, deadline=None):
+            self.ends, self.mean = ends, 0.0
+
+        def better_than(self, other):
+            return False
+
+    import spdl.execution.execute as module
+
+    original = module.Futures
+    module.Futures = Never  # type: ignore[misc,assignment]
+    try:
+        judged = 0
+        for i in range(6):
+            item = (i, executor.item_seed(5, i))
+            a, b = replay(item), replan(item)
+            assert a.makespan == b.makespan
+            judged += b.replans
+        assert judged >= 3  # replans were made and judged, and none changed the episode
+    finally:
+        module.Futures = original
+
+
 def test_snapshot_of_a_running_simulation_applies():
     model = spdl.loads(FAILING)
     sim = Simulator(model, "sample", commit="early")
