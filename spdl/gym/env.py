@@ -7,6 +7,7 @@ mode, rewards, truncation and rendering.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -56,7 +57,8 @@ class AssemblyEnv(gym.Env):
       job ends; the env advances by itself while waiting is the only possible action);
     * ``observation``: ``"dict"`` or ``"flat"``; ``distances`` and ``projections`` add features;
     * ``reward``: ``"base"`` (eq. 5), ``"expanded"`` (eq. 6), ``"makespan"``, ``"sparse"`` or a
-      callable ``f(env, info)``;
+      callable ``f(env, info)``; ``reward_weights=(a, q)`` weighs eq. 6's assignment and queue terms (the
+      paper's proposed weighting factors; ``(1, 1)`` is eq. 6);
     * ``visible``: the visible window (default: the scenario's, or every job of the model);
     * ``durations``: ``"sample"`` (stochastic, default) or a statistic ``"mean"`` / ``"pNN"``
       (deterministic, equal to :class:`spdl.semantics.timing.Timing`'s);
@@ -79,7 +81,8 @@ class AssemblyEnv(gym.Env):
                  distances: bool = True, invalid_action_penalty: float = 1.0, max_steps: int | None = None,
                  render_mode: str | None = None, visible: int | None = None, durations: str = "sample",
                  max_options: int | None = None, projections: bool = False, reward_scale: float = 1.0,
-                 travel: bool | None = None, commit: str = "idle"):
+                 travel: bool | None = None, commit: str = "idle",
+                 reward_weights: tuple[float, float] | None = None):
         super().__init__()
         if jobs not in JOBS:
             raise ValueError(f"jobs must be one of {', '.join(JOBS)}, not {jobs!r}")
@@ -112,6 +115,14 @@ class AssemblyEnv(gym.Env):
         self.observation_kind = observation
         self.reward_kind = reward
         self.reward_fn = reward if callable(reward) else _rewards.FUNCTIONS[reward]
+        if reward_weights is not None:
+            if reward != "expanded":
+                raise ValueError(f"reward_weights weigh the two parts of eq. (6): reward='expanded', not {reward!r}")
+            weights = tuple(float(w) for w in reward_weights)
+            if len(weights) != 2 or not all(math.isfinite(w) and w >= 0 for w in weights):
+                raise ValueError(f"reward_weights are two finite weights of at least 0, not {reward_weights!r}")
+            self.reward_fn = _rewards.weighted_expanded(*weights)
+        self.reward_weights = reward_weights
         self.invalid_action_penalty = float(invalid_action_penalty)
         self.reward_scale = float(reward_scale)
         self.max_steps = max_steps

@@ -9,7 +9,8 @@ possible). With ``t0_i`` the tick job ``i`` entered the visible queue:
 
     R = - sum_{i completed in (T, T']} (t_i - t0_i)        t_i: the tick i completed
 
-``expanded`` — the paper's eq. (6)::
+``expanded`` — the paper's eq. (6) (``reward_weights=(a, q)`` weighs its two parts, ``a`` the assignment
+term and ``q`` the queue term: :func:`weighted_expanded`)::
 
     R = sum_{j assigned in the step} (t_jw - t_jp)  -  sum_{t=T}^{T'-1} sum_{i visible at t} (t - t0_i)
 
@@ -68,6 +69,16 @@ def makespan(rec: StepRecord) -> float:
 
 def sparse(rec: StepRecord) -> float:
     return -float(rec.makespan) if rec.terminated else 0.0
+
+
+def weighted_expanded(assignment: float, queue: float) -> Callable[[StepRecord], float]:
+    """Eq. (6) with a weight on each of its two parts, the paper's proposed remedy for their imbalance (its
+    future work: "weighting factors on the two parts of the reward"): ``assignment * sum (t_jw - t_jp)
+    - queue * sum sum (t - t0_i)``; ``(1, 1)`` is eq. (6)."""
+    def reward(rec: StepRecord) -> float:
+        return assignment * float(sum(w - p for _, w, p in rec.assigned)) - queue * float(rec.queue_charge)
+
+    return reward
 
 
 FUNCTIONS: dict[str, Callable[[StepRecord], float]] = {

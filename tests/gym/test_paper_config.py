@@ -56,6 +56,31 @@ def test_eq6_expanded_by_hand(tiny):
     assert rewards == [2, 0, -1, 0, 0, 0, 0, 0, 0, 0, 0]
 
 
+def test_eq6_with_weights_on_its_two_parts(tiny):
+    """The paper's future work: weights on eq. 6's parts. On the hand episode the assignment term is +2 at the
+    first step and the queue term -1 at the third; (1, 1) is eq. 6 itself."""
+    def episode(weights):
+        env = paper_env(tiny, reward="expanded", reward_scale=1.0, jobs="model", visible=1, reward_weights=weights)
+        env.reset(seed=0)
+        rewards, terminated = [], False
+        for action in (A, A, WAIT, B):
+            _, r, terminated, _, _ = env.step(action)
+            rewards.append(r)
+        while not terminated:
+            _, r, terminated, _, _ = env.step(WAIT)
+            rewards.append(r)
+        return rewards
+
+    assert episode((1.0, 1.0)) == hand_episode(tiny, "expanded")
+    assert episode((0.5, 3.0)) == [1.0, 0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0]
+    assert episode((0.0, 1.0))[0] == 0 and episode((1.0, 0.0))[2] == 0
+    with pytest.raises(ValueError, match="eq. \\(6\\)"):
+        AssemblyEnv(tiny, reward="base", reward_weights=(1.0, 1.0))
+    for bad in ((1.0,), (1.0, -1.0), (float("nan"), 1.0)):
+        with pytest.raises(ValueError, match="two finite weights"):
+            AssemblyEnv(tiny, reward="expanded", reward_weights=bad)
+
+
 def test_eq6_on_the_paper_scenario_by_hand():
     # test-project-like start: robots at (9, 10) manipulator, (10, 10) jigging, (11, 10) walker; an
     # alignment job at (0, 19): t_jp for the jigging robot = travel 10 + 9, then 2 = 21; t_jw = the
