@@ -118,10 +118,10 @@ class AssemblyEnv(gym.Env):
         if reward_weights is not None:
             if reward != "expanded":
                 raise ValueError(f"reward_weights weigh the two parts of eq. (6): reward='expanded', not {reward!r}")
-            weights = tuple(float(w) for w in reward_weights)
-            if len(weights) != 2 or not all(math.isfinite(w) and w >= 0 for w in weights):
+            parts = tuple(float(w) for w in reward_weights)
+            if len(parts) != 2 or not all(math.isfinite(w) and w >= 0 for w in parts):
                 raise ValueError(f"reward_weights are two finite weights of at least 0, not {reward_weights!r}")
-            self.reward_fn = _rewards.weighted_expanded(*weights)
+            self.reward_fn = _rewards.weighted_expanded(*parts)
         self.reward_weights = reward_weights
         self.invalid_action_penalty = float(invalid_action_penalty)
         self.reward_scale = float(reward_scale)
