@@ -12,7 +12,9 @@ needed; ``gymnasium.make("spdl.gym:spdl/Assembly-v0", ...)`` does it for you.
 docs/backends/gym.md describes the semantics, spaces and rewards.
 
 The classes are imported on first use, so ``spdl.backends`` (which registers the
-``gym`` compile target from :mod:`spdl.backends.gym_target`) does not import Gymnasium at all.
+``gym`` compile target from :mod:`spdl.backends.gym_target`) does not import Gymnasium at all,
+and ``spdl.gym`` imports PettingZoo only for ``AssemblyParallelEnv`` (one agent per robot, the
+``marl`` extra).
 """
 
 from __future__ import annotations
@@ -40,6 +42,8 @@ _LAZY = {
     "simulate": "spdl.gym.simulate",
     "run_episode": "spdl.gym.simulate",
     "replay": "spdl.gym.simulate",
+    # one agent per robot; PettingZoo (the marl extra) is imported only when this is asked for
+    "AssemblyParallelEnv": "spdl.gym.multi_agent",
 }
 
 
