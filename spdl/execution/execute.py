@@ -438,9 +438,10 @@ class PlanRunner:
         model = apply_snapshot(self.model, snapshot)
         pending = {sim.jobs[j].name for j in range(sim.n) if sim.assigned[j] is None}
         try:
-            hint: Schedule | None = left_justify(model, restrict(current, pending, charges_left(sim)), statistic).schedule
+            rest: Justified | None = left_justify(model, restrict(current, pending, charges_left(sim)), statistic)
         except (PlanBroken, SpdlError):
-            hint = None
+            rest = None
+        hint = rest.schedule if rest is not None else None
         record = Replan(sim.now, reason, 0.0, "failed")
         try:
             planned = plan(model, statistic, self.options.replan_time, self.options.plan_seed, hint=hint)
@@ -457,19 +458,22 @@ class PlanRunner:
         record.makespan = justified.makespan * sim.tick
         if self.options.trace:  # (the replan's schedule, followed or not)
             record.snapshot, record.model, record.schedule = snapshot, model, schedule
-        if self.options.replan_futures and hint is not None:
-            seeds = [np.random.SeedSequence(entropy=episode.seed, spawn_key=(FUTURES_KEY, episode.replans, k))
-                     for k in range(self.options.replan_futures if self.options.durations == "sample" else 1)]
-            kept = self._futures(model, hint, seeds)
-            new = self._futures(model, justified.schedule, seeds)
-            record.futures = (kept.mean, new.mean)
-            if not new.better_than(kept):
-                record.status = f"kept the plan ({planned.status} replan not better on {len(seeds)} futures)"
-                record.seconds = time.perf_counter() - started
-                episode.planning_seconds += record.seconds
-                episode.replans += 1
-                episode.trace.append(record)
-                return None
+        if self.options.replan_futures and rest is not None:
+            keep = planned.status == "hint"  # CP-SAT gave back the plan being followed: nothing to weigh
+            if not keep:
+                seeds = [np.random.SeedSequence(entropy=episode.seed, spawn_key=(FUTURES_KEY, episode.replans, k))
+                         for k in range(self.options.replan_futures if self.options.durations == "sample" else 1)]
+                kept = self._futures(model, rest.schedule, seeds)
+                new = self._futures(model, justified.schedule, seeds)
+                record.futures = (kept.mean, new.mean)
+                keep = not new.better_than(kept)
+            if keep:
+                # the plan goes on, its expected ends re-based on the snapshot (so the same deviation is not
+                # seen again at the next event): the rest of it, left-justified there, is followed from now
+                record.status = f"kept the plan ({planned.status} replan" + (
+                    f" not better on {len(seeds)} futures)" if record.futures is not None else ": no change)")
+                justified = rest
+                schedule = rest.schedule.model_copy(update={"time": snapshot.time})
         record.seconds = time.perf_counter() - started
         episode.trace.append(record)
         episode.replans += 1
