@@ -212,6 +212,8 @@ def train(spec: dict, steps: int, seed: int, envs: int = 2, vec: str = "subproc"
     if past["probes"] or probe:
         data["probe_projects"], data["probes"] = probe, past["probes"]
     _write_atomic(out / f"{name}.json", json.dumps(data, separators=(",", ":")))
+    for done in (ckpt_zip, ckpt_json):  # the result holds all the checkpoint did
+        done.unlink(missing_ok=True)
     finished = [m for m in makespans if m is not None]
     print(f"{name}: {model.num_timesteps} steps in {seconds:.0f} s ({model.num_timesteps / seconds:.0f}/s), "
           f"test mean {np.mean(finished) if finished else float('nan'):.1f} ({len(finished)}/{len(makespans)} finished)",
