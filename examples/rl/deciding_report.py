@@ -68,8 +68,11 @@ def table(runs: list[dict]) -> list[str]:
     summary = []
     for (algo, distances), members in sorted(by_config.items(), key=lambda kv: (kv[0][1], kv[0][0])):
         base = baselines(distances, members[0].get("probe_projects") or list(range(30)))
-        lasts = []
+        lasts, finals = [], []
         for run in sorted(members, key=lambda r: r["seed"]):
+            if run["finished"]:
+                done = [m for m in run["test_makespans"] if m is not None]
+                finals.append(float(np.mean(done)) if len(done) == len(run["test_makespans"]) else float("nan"))
             probes = probe_means(run)
             if not probes:
                 continue
@@ -80,11 +83,18 @@ def table(runs: list[dict]) -> list[str]:
                          f"{'finished' if run['finished'] else 'checkpoint'} | {last:.1f} | {best:.1f} | "
                          f"{base['greedy']:.1f} | {base['ect']:.1f} | {base['random']:.1f} | "
                          f"{'—' if beat is None else f'{beat:,}'} |")
-        if lasts:
-            mean, half = interval(lasts)
-            summary.append(f"{algo.upper()} {'with' if distances else 'without'} distances: last probe mean {mean:.1f}"
-                           + (f" ± {half:.1f} (95 %, {len(lasts)} seeds)" if len(lasts) > 1 else " (1 seed)")
-                           + f"; greedy {base['greedy']:.1f}, ECT {base['ect']:.1f} on the same projects.")
+        running = len(members) - len(finals)
+        if finals:
+            full = baselines(distances, members[0].get("test_projects") or list(range(100)))
+            mean, half = interval(finals)
+            summary.append(f"{algo.upper()} {'with' if distances else 'without'} distances, finished runs: mean makespan "
+                           f"{mean:.2f} on the {len(members[0].get('test_projects') or range(100))} test projects"
+                           + (f" ± {half:.2f} (95 %, {len(finals)} seeds)" if len(finals) > 1 else " (1 seed)")
+                           + f"; greedy {full['greedy']:.2f}, ECT {full['ect']:.2f}, random {full['random']:.2f} on the "
+                           f"same projects; {running} run(s) of this configuration still training.")
+        elif lasts:
+            summary.append(f"{algo.upper()} {'with' if distances else 'without'} distances: no run finished yet "
+                           f"({running} training).")
     return lines + [""] + summary
 
 
