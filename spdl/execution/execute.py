@@ -498,6 +498,8 @@ class PlanRunner:
 
 #: the spawn key that sets a replan's sampled futures apart from every other stream of an episode's seed
 FUTURES_KEY = 31
+#: the one-sided 95 % normal quantile of the paired test a replan must pass
+ONE_SIDED_95 = 1.6448536269514722
 
 
 @dataclass
@@ -517,11 +519,19 @@ class Futures:
         return sum(e is None or (self.deadline is not None and e > self.deadline) for e in self.ends)
 
     def better_than(self, other: Futures) -> bool:
-        """Fewer futures past the deadline (when one is set), then a lower mean makespan (by more than a
-        rounding: a tie keeps the plan being followed)."""
+        """Fewer futures past the deadline (when one is set), then a shorter makespan in the same futures, by
+        a paired one-sided 95 % test: the mean difference and its upper confidence bound both below zero. A
+        plain lower mean would take a replan that is better by chance on N futures a good part of the time,
+        and a dozen replans an episode add those losses up (the truss: 4398 s against replay's 4339)."""
         if self.deadline is not None and self.missed != other.missed:
             return self.missed < other.missed
-        return self.mean < other.mean - 1e-9
+        if math.isinf(self.mean) or math.isinf(other.mean):
+            return math.isinf(other.mean) and not math.isinf(self.mean)
+        diff = np.asarray(self.ends, dtype=float) - np.asarray(other.ends, dtype=float)
+        mean = float(diff.mean())
+        if len(diff) < 2:
+            return mean < -1e-9
+        return mean < -1e-9 and mean + ONE_SIDED_95 * float(diff.std(ddof=1)) / math.sqrt(len(diff)) < 0
 
 
 def _fallback(sim: Simulator, ect: ECTRule) -> tuple[int, int] | None:

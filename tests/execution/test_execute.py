@@ -309,3 +309,16 @@ def test_the_initial_plan_is_reproducible_and_no_worse_for_its_routes_search():
     assert verify(model, first.schedule) == []
     assert first.schedule.jobs == again.schedule.jobs  # counted in steps: the same plan on any machine
     assert first.schedule.makespan <= without.schedule.makespan
+
+
+def test_a_replan_must_be_better_beyond_chance_in_the_same_futures():
+    """The paired one-sided test: consistently shorter is taken, a lower mean from noise is not, fewer misses
+    of the deadline come first, and a plan that fails to complete in some future never wins."""
+    from spdl.execution.execute import Futures
+
+    assert Futures([10.0, 10.0, 10.0]).better_than(Futures([11.0, 10.0, 12.0]))
+    assert not Futures([10.0, 12.0, 9.0]).better_than(Futures([11.0, 10.0, 11.0]))  # lower mean, but noise
+    assert not Futures([10.0, 10.0]).better_than(Futures([10.0, 10.0]))  # a tie keeps the plan
+    assert Futures([12.0, 12.0], deadline=12.5).better_than(Futures([10.0, 13.0], deadline=12.5))  # fewer misses
+    assert not Futures([5.0, None]).better_than(Futures([9.0, 9.0]))
+    assert Futures([9.0, 9.0]).better_than(Futures([5.0, None]))
