@@ -8,8 +8,13 @@ installed — Storm's time on the exported DRN (parsing, and model checking
     python bench/mdp.py                 # the default ladder
     python bench/mdp.py --jobs 2 4 6    # chosen sizes
     python bench/mdp.py --format json
+    python bench/mdp.py --against ../old-checkout --repeat 2   # the same sizes with another tree's spdl
 
-Each size runs in its own process (``--one``) so the peak memory is its own.
+Each size runs in its own process (``--one``) so the peak memory is its own; ``states/s`` is states over
+build seconds. ``--warm`` builds a one-job model first in that process, so that the first build's imports
+(scipy, networkx) are left out of the build time. ``--against PATH`` runs each size with the spdl of the
+checkout at PATH right before this tree's (same models, same conditions) and prints both and the speed-up;
+``--repeat N`` runs each N times and keeps the fastest build.
 """
 
 from __future__ import annotations
@@ -47,19 +52,23 @@ def model_text(jobs: int, robots: int = 3) -> str:
     return "\n".join(lines)
 
 
-def one(jobs: int, robots: int, commit: str, restarts: str, storm: bool) -> dict:
+def one(jobs: int, robots: int, commit: str, restarts: str, storm: bool, warm: bool = False) -> dict:
     import spdl
     from spdl.mdp.build import MdpOptions, build
     from spdl.mdp.export import write_drn
     from spdl.mdp.solve import solve
 
+    options = MdpOptions(commit=commit, restarts=restarts, max_states=20_000_000, progress=False)
+    if warm:  # the first build's imports and caches, on a one-job model
+        build(spdl.loads(model_text(1, robots)), options, force=True)
     model = spdl.loads(model_text(jobs, robots))
-    mdp = build(model, MdpOptions(commit=commit, restarts=restarts, max_states=20_000_000, progress=False), force=True)
+    mdp = build(model, options, force=True)
     solution = solve(mdp)
     row = {"jobs": jobs, "robots": robots, "commit": commit, "restarts": restarts, "states": mdp.n_states,
            "choices": mdp.n_choices, "transitions": mdp.n_transitions, "bound": mdp.estimate.states,
-           "build_s": round(mdp.build_seconds, 3), "solve_s": round(solution.seconds, 4), "method": solution.method,
-           "value": solution.value()}
+           "build_s": round(mdp.build_seconds, 3), "states_per_s": round(mdp.n_states / max(mdp.build_seconds, 1e-9)),
+           "solve_s": round(solution.seconds, 4), "method": solution.method, "value": solution.value(),
+           "spdl": str(Path(spdl.__file__).resolve().parents[1])}
     row["peak_mib"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
     if storm:
         try:
@@ -92,33 +101,65 @@ def main() -> int:
     parser.add_argument("--restarts", choices=("fold", "loop"), default="fold")
     parser.add_argument("--no-storm", action="store_true")
     parser.add_argument("--format", choices=("text", "json"), default="text")
+    parser.add_argument("--warm", action="store_true", help="leave the first build's imports out of the build time")
+    parser.add_argument("--against", metavar="PATH", help="also run each size with the spdl of the checkout at PATH")
+    parser.add_argument("--repeat", type=int, default=1, metavar="N", help="run each size N times, keep the fastest")
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--spdl", help=argparse.SUPPRESS)  # the checkout whose spdl --one imports
     args = parser.parse_args()
     if args.one is not None:
-        print(json.dumps(one(args.one, args.robots, args.commit, args.restarts, not args.no_storm)))
+        if args.spdl:
+            sys.path.insert(0, str(Path(args.spdl).resolve()))
+        print(json.dumps(one(args.one, args.robots, args.commit, args.restarts, not args.no_storm, args.warm)))
         return 0
+    if args.against and not (Path(args.against) / "spdl" / "mdp" / "build.py").is_file():
+        parser.error(f"--against: no spdl checkout at {args.against}")
     rows = []
     for jobs in args.jobs:
         cmd = [sys.executable, __file__, "--one", str(jobs), "--robots", str(args.robots), "--commit", args.commit,
-               "--restarts", args.restarts] + (["--no-storm"] if args.no_storm else [])
-        out = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1]
-        rows.append(json.loads(out))
+               "--restarts", args.restarts]
+        cmd += (["--no-storm"] if args.no_storm else []) + (["--warm"] if args.warm else [])
+        trees = [args.against, None] if args.against else [None]
+        best: dict[str | None, dict] = {}
+        for _ in range(max(1, args.repeat)):
+            for tree in trees:  # one right after the other, same model
+                out = subprocess.run(cmd + (["--spdl", tree] if tree else []), capture_output=True, text=True,
+                                     check=True).stdout.strip().splitlines()[-1]
+                row = json.loads(out)
+                if tree not in best or row["build_s"] < best[tree]["build_s"]:
+                    best[tree] = row
+        row = best[None]
+        if args.against:
+            other = best[args.against]
+            row["against"] = {k: other[k] for k in ("spdl", "build_s", "states_per_s", "solve_s", "peak_mib")}
+            row["speedup"] = round(other["build_s"] / max(row["build_s"], 1e-9), 2)
+            row["same"] = all(row[k] == other[k] for k in ("states", "choices", "transitions", "value"))
+        rows.append(row)
         if args.format == "text":
-            _print_row(rows[-1], header=len(rows) == 1)
+            _print_row(row, header=len(rows) == 1)
     if args.format == "json":
         print(json.dumps(rows, indent=2))
     return 0
 
 
 def _print_row(row: dict, header: bool) -> None:
-    cols = [("jobs", 4), ("states", 10), ("choices", 10), ("transitions", 12), ("build_s", 9), ("solve_s", 9),
-            ("peak_mib", 9), ("storm_parse_s", 14), ("storm_check_s", 14), ("solve_vs_storm", 15), ("value", 10)]
+    cols = [("jobs", 4), ("states", 10), ("choices", 10), ("transitions", 12), ("build_s", 9), ("states/s", 9),
+            ("solve_s", 9), ("peak_mib", 9), ("storm_parse_s", 14), ("storm_check_s", 14), ("solve_vs_storm", 15),
+            ("value", 10)]
+    if "against" in row:  # the other checkout's build, its states/s, and the speed-up
+        cols[6:6] = [("against_build_s", 16), ("against_states/s", 17), ("speedup", 8), ("same", 5)]
     if header:
-        print(f"commit={row['commit']} restarts={row['restarts']} robots={row['robots']}")
+        print(f"commit={row['commit']} restarts={row['restarts']} robots={row['robots']}"
+              + (f"; against {row['against']['spdl']}" if "against" in row else ""))
         print(" ".join(name.rjust(width) for name, width in cols))
+    flat = dict(row, **{"states/s": row.get("states_per_s", "-")})
+    if "against" in row:
+        flat["against_build_s"] = row["against"]["build_s"]
+        flat["against_states/s"] = row["against"]["states_per_s"]
+        flat["same"] = "yes" if row["same"] else "NO"
     cells = []
     for name, width in cols:
-        v = row.get(name, "-")
+        v = flat.get(name, "-")
         if isinstance(v, float):
             v = f"{v:.4g}"
         elif isinstance(v, int):

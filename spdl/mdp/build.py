@@ -23,12 +23,16 @@ action) choices, grouped per state by ``row_groups``.
 
 from __future__ import annotations
 
+import gc
 import itertools
 import math
 import sys
 import time
-from collections.abc import Sequence
+from array import array
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
+from itertools import compress
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -56,8 +60,6 @@ CAPACITY_EPS = 1e-9
 
 #: one choice of a state: ``(label, cost, [(probability, successor), ...])``
 Choice = tuple[tuple, float, list[tuple[float, tuple]]]
-#: what a job's status becomes after an advance: a status id, or ``("done", robots, plan)``
-_Outcome = int | tuple[str, tuple[int, ...], int]
 
 
 class MdpError(Exception):
@@ -183,6 +185,110 @@ def unsupported(model: ir.Model) -> list[Diagnostic]:
 DUE_OBJECTIVES = ("tardiness", "max_tardiness", "late")
 
 
+# ---------------------------------------------------------- enumeration caches
+#: a job done (:meth:`Problem._done`): ``(plan, robots, free)``, ``free`` the robots it releases when no
+#: continuity can hold them, else None
+_Done = tuple[int, tuple[int, ...], tuple[int, ...] | None]
+#: what a job's status becomes after an advance: a status id, or done
+_Outcome = int | _Done
+#: a fully committed job's :attr:`_JobStatus.begun` when it completes the moment it starts
+_ZERO = -1
+#: ``status >= 2`` (committed or running) and ``status == WAIT``, as predicates that ``map`` and ``compress`` apply
+#: in C: the loops over a state's jobs then visit only those
+_OWN = (2).__le__
+_WAITING = (WAIT).__eq__
+
+
+@dataclass(slots=True, eq=False)
+class _JobStatus:
+    """What is static about one job having one status id (a committed or running status), computed once."""
+
+    running: bool
+    plan: int
+    #: the robot per operation (-1: not committed yet)
+    slots: tuple[int, ...]
+    #: committed: ticks until its robots have arrived
+    ready: int = 0
+    #: running: the kernel's progress
+    progress: tuple[int, ...] = ()
+    #: committed: every operation has a robot
+    full: bool = False
+    #: committed: it holds a renewable resource and starts by choice (a START), not by itself
+    gated: bool = False
+    #: committed: it starts by itself once released and its predecessors are done
+    auto: bool = False
+    #: running: ticks to its kernel's next event
+    next: int = -1
+    #: committed: ticks from its start to its first event (0: it completes at once); filled when first asked
+    first: int | None = None
+    #: committed: its running status once started (or :data:`_ZERO`); filled when it first starts
+    begun: int | None = None
+    #: ticks (after the start, for a committed job) -> its status (certain) or outcomes
+    outcomes: dict[int, int | _Outcomes] = field(default_factory=dict)
+    #: committed, waiting: ticks -> its status that much later (robots nearer), and whether that one starts by itself
+    later: dict[int, tuple[int, bool]] = field(default_factory=dict)
+
+
+@dataclass(slots=True, eq=False)
+class _Commitment:
+    """One robot committed to one open operation (``commit="early"``)."""
+
+    slots: tuple[int, ...]
+    label: tuple
+    #: it completes an assignment that could never start (more than a capacity alone); filled when first asked
+    never: bool | None = None
+    #: robot status id -> (the job's status, the robot's status) after it, and whether the job may then start
+    ids: dict[int, tuple[int, int, bool]] = field(default_factory=dict)
+
+
+@dataclass(slots=True, eq=False)
+class _OpenSlot:
+    """An operation of a job's plan without a robot yet, and the robots that may take it."""
+
+    plan: int
+    op: str
+    ready: int
+    #: one more robot completes the assignment
+    last: bool
+    #: open operations of the plan that are the same operation
+    free_same: int
+    #: the job is the target of a continuity (robots held for it count)
+    continued: bool
+    by_robot: dict[int, _Commitment]
+
+
+@dataclass(slots=True, eq=False)
+class _ReadyOption:
+    """A whole assignment (``commit="ready"``) that can ever start."""
+
+    plan: int
+    robots: tuple[int, ...]
+    ops: tuple[str, ...]
+    label: tuple
+    #: its robots' statuses (one robot: its status) -> (the job's committed status, ``(robot, busy status)``, whether
+    #: the job may then start)
+    committed: dict[int | tuple[int, ...], tuple[int, tuple[tuple[int, int], ...], bool]] = field(default_factory=dict)
+
+
+class _Outcomes(list[tuple[float, int, _Outcome]]):
+    """A job's outcomes some ticks later, ``(probability, job, status or done)``. ``distinct``: no two lead to
+    the same status (a kernel may give two: a restart to 0 and a continuation at 0), so that distinct
+    combinations of such outcomes are distinct successors, with nothing to merge."""
+
+    __slots__ = ("distinct",)
+    distinct: bool
+
+
+def _certain(outcomes: list[tuple[float, int, _Outcome]]) -> int | _Outcomes:
+    """A status id when ``outcomes`` (``(probability, job, outcome)``) is one status with probability 1, else
+    ``outcomes``."""
+    if len(outcomes) == 1 and outcomes[0][0] == 1.0 and type(outcomes[0][2]) is int:
+        return outcomes[0][2]
+    out = _Outcomes(outcomes)
+    out.distinct = len({x for _, _, x in outcomes}) == len(outcomes)
+    return out
+
+
 # --------------------------------------------------------------------- problem
 class Problem:
     """Everything static the enumeration needs, precomputed from the IR."""
@@ -283,11 +389,49 @@ class Problem:
         self.job_ids: dict = {}
         self.robot_table: list = []
         self.robot_ids: dict = {}
+        #: per robot status id: is it idle (``robot_table[i][0] == "I"``)
+        self._robot_idle: list[bool] = []
+        #: per (busy) robot status id: its idle status once released holding nothing (-1: not asked yet)
+        self._free_as: list[int] = []
         self._kernels: dict = {}
         self._op_pmfs: dict = {}
-        self._run_next: dict = {}  # (job, running status) -> ticks to its next event
-        self._run_advance: dict[tuple[int, int, int], list[tuple[float, _Outcome]]] = {}  # (job, running status, ticks) -> outcomes
         self.cyclic = False
+
+        # the enumeration's tables and caches (see "dynamics")
+        n_jobs = len(self.jobs)
+        self._job_range = range(n_jobs)
+        #: per job, status id -> its static facts
+        self._statuses: list[dict[int, _JobStatus]] = [{} for _ in range(n_jobs)]
+        #: per job, status id -> the operations open to one more robot (``commit="early"``)
+        self._early_slots: list[dict[int, list[_OpenSlot]]] = [{} for _ in range(n_jobs)]
+        #: per job: travel ticks [robot][location] to its start
+        self._travel_to: list[list[list[int]]] = [self.travel[:, :, self.job_start[j]].tolist() for j in range(n_jobs)]
+        #: per job, per plan: (slot, the continuity its robot may carry on, that continuity's target job; -1: none)
+        self._releases: list[list[list[tuple[int, int, int]]]] = [
+            [[(k, self.cont_out.get((j, op), -1), self.continuity[self.cont_out[(j, op)]][1] if (j, op) in
+               self.cont_out else -1) for k, op in enumerate(ops)] for ops in self.plan_ops[j]] for j in range(n_jobs)]
+        #: (busy robot status, continuity held) -> the robot's idle status once the job ends
+        self._idle_after: dict[int, int] = {}
+        self._hold_span = len(self.continuity)
+        #: the commitments' choices (``commit="early"``: a robot to an operation; ``"ready"``: an assignment)
+        self._commits = self._early_commits if options.commit == "early" else self._ready_commits
+        #: whether jobs that hold a renewable resource start by a START choice
+        self._start_by_choice = bool(self.capacity) and not self.reserve_at_commit
+        #: ``advance="tick"``: time passes one tick at a time
+        self._one_tick = options.advance == "tick"
+        #: ticks -> an advance's label and cost; per job, its START label (shared by the choices: a tuple each less)
+        self._advances: dict[int, tuple[tuple, float]] = {}
+        self._start_labels = [(START, j) for j in range(n_jobs)]
+        #: whether some robot starts unavailable for some ticks (a countdown status)
+        self._countdowns = any(busy > 0 for busy in self.robot_busy)
+        #: per job, its options that can ever start, as the commitments of ``commit="ready"``
+        self._ready_options: list[list[_ReadyOption]] = [
+            [_ReadyOption(p, combo, self.plan_ops[j][p], (COMMIT, j, p, tuple(enumerate(combo))))
+             for p, combo in self.job_options[j] if self.plan_ops[j][p]
+             and not (self.capacity and not self.fits_alone(j, p, combo))] for j in range(n_jobs)] \
+            if options.commit == "ready" else []
+        #: per job: idle robots (a bit mask) -> the options they can take
+        self._ready_by_idle: list[dict[int, list[_ReadyOption]]] = [{} for _ in range(n_jobs)]
 
     # ---------------------------------------------------------------- helpers
     def _unsupported(self) -> None:
@@ -321,6 +465,8 @@ class Problem:
             i = len(self.robot_table)
             self.robot_ids[status] = i
             self.robot_table.append(status)
+            self._robot_idle.append(status[0] == "I")
+            self._free_as.append(-1)
         return i
 
     def op_pmf(self, robot: int, operation: str, carry: int) -> tuple[np.ndarray, np.ndarray, float]:
@@ -441,70 +587,154 @@ class Problem:
         return self.normalise(0, [WAIT] * len(self.jobs), robots)
 
     # ------------------------------------------------------------- dynamics
+    # What is static about a job having a status id (its plan and robots, whether it starts by itself, its
+    # kernel's next event, its outcomes after k ticks) is computed once per (job, status) in a _JobStatus, and
+    # the commitments' results once per (job, status, robot, robot status). Each cache is filled at the
+    # moment the plain construction (docs/backends/mdp.md) first computes the same thing, so statuses are
+    # interned in the same order (the state tuples hold their ids: the MDP comes out the same, bit for bit)
+    # and kernels are made by the same steps.
+    def _status(self, j: int, st: int) -> _JobStatus:
+        """The static facts of job ``j`` having status ``st`` (``st >= 2``), cached."""
+        info = self._statuses[j].get(st)
+        if info is None:
+            entry = self.job_table[st]
+            if entry[0] == "R":
+                info = _JobStatus(True, entry[1], entry[2], 0, entry[3])
+                info.next = self.kernel(j, entry[1], entry[2]).next_event(entry[3])
+            else:
+                _, p, slots, ready = entry
+                info = _JobStatus(False, p, slots, ready)
+                info.full = -1 not in slots
+                info.gated = info.full and self.gated(j, p, slots)
+                info.auto = info.full and ready == 0 and not info.gated
+            self._statuses[j][st] = info
+        return info
+
+    def _started(self, j: int, info: _JobStatus) -> int:
+        """The running status of a fully committed job once it starts (:data:`_ZERO`: it completes at once)."""
+        if info.begun is None:
+            kern = self.kernel(j, info.plan, info.slots)
+            info.begun = _ZERO if kern.zero else self.job_id(("R", info.plan, info.slots, kern.start()))
+        return info.begun
+
+    def _begin(self, j: int, info: _JobStatus, js: list, rs: list) -> None:
+        """Job ``j``, fully committed (``info``), starts now (a job of zero duration completes at once)."""
+        begun = self._started(j, info)
+        if begun == _ZERO:
+            self.complete(j, info.plan, info.slots, js, rs)
+        else:
+            js[j] = begun
+
+    def _finish(self, j: int, plan: int, robots: tuple[int, ...], js: list) -> list[tuple[int, int]]:
+        """The jobs' side of job ``j`` ending: it is done, and its robots are released as ``(robot, continuity
+        held or -1)`` (held when the robot did the source operation of a continuity whose target is not done)."""
+        js[j] = DONE
+        return [(robots[k], ci if ci >= 0 and js[target] != DONE else -1) for k, ci, target in self._releases[j][plan]]
+
+    def _idle(self, busy: int, held: int) -> int:
+        """The status of a robot released from ``busy`` (idle where the job left it, holding ``held``)."""
+        if held < 0:
+            free = self._free_as[busy]
+            if free < 0:
+                free = self._free_as[busy] = self.robot_id(("I", self.robot_table[busy][1], -1))
+            return free
+        key = busy * self._hold_span + held
+        holding = self._idle_after.get(key)
+        if holding is None:
+            holding = self._idle_after[key] = self.robot_id(("I", self.robot_table[busy][1], held))
+        return holding
+
+    def _release(self, j: int, done: _Done, js: list, rs: list) -> None:
+        """:meth:`complete` for the outcome ``done`` (:meth:`_done`) of job ``j``."""
+        p, robots, free = done
+        if free is None:
+            for r, held in self._finish(j, p, robots, js):
+                rs[r] = self._idle(rs[r], held)
+            return
+        js[j] = DONE
+        free_as = self._free_as
+        for r in free:
+            idle = free_as[rs[r]]
+            rs[r] = idle if idle >= 0 else self._idle(rs[r], -1)
+
     def complete(self, j: int, plan: int, robots: tuple[int, ...], js: list, rs: list) -> None:
         """Job ``j`` ends: its robots are idle at its end (holding on for a continuity)."""
-        js[j] = DONE
-        ops = self.plan_ops[j][plan]
-        for op, r in zip(ops, robots, strict=True):
-            after = self.robot_table[rs[r]][1]
-            held = -1
-            ci = self.cont_out.get((j, op))
-            if ci is not None and js[self.continuity[ci][1]] != DONE:
-                held = ci
-            rs[r] = self.robot_id(("I", after, held))
+        for r, held in self._finish(j, plan, robots, js):
+            rs[r] = self._idle(rs[r], held)
 
-    def begin(self, j: int, p: int, slots: tuple[int, ...], js: list, rs: list) -> None:
-        """Job ``j`` starts now (a job of zero duration completes at once)."""
-        kern = self.kernel(j, p, slots)
-        if kern.zero:
-            self.complete(j, p, slots, js, rs)
-        else:
-            js[j] = self.job_id(("R", p, slots, kern.start()))
+    def _done(self, j: int, plan: int, robots: tuple[int, ...]) -> _Done:
+        """The outcome "job ``j`` is done": ``(plan, robots, free)``, ``free`` the robots it releases when no
+        continuity can hold them (else None: whether one holds depends on the other jobs)."""
+        rel = self._releases[j][plan]
+        return (plan, robots, None if any(ci >= 0 for _, ci, _ in rel) else tuple(robots[k] for k, _, _ in rel))
+
+    def _start_jobs(self, clock: int, js: list, among: Sequence[int], releases: list[tuple[int, int]]) -> None:
+        """The jobs' side of :meth:`normalise` over the jobs ``among`` (ascending; the others cannot start):
+        start those that can; a zero-time job completes at once and its robots' releases join ``releases``."""
+        release, preds, statuses = self.release, self.preds, self._statuses
+        changed = bool(among)
+        while changed:
+            changed = False
+            for j in among:
+                st = js[j]
+                if st < 2:
+                    continue
+                info = statuses[j].get(st) or self._status(j, st)
+                if not info.auto or clock < release[j]:
+                    continue
+                for i in preds[j]:
+                    if js[i] != DONE:
+                        break
+                else:
+                    begun = self._started(j, info)
+                    if begun == _ZERO:
+                        releases += self._finish(j, info.plan, info.slots, js)
+                    else:
+                        js[j] = begun
+                    changed = True
 
     def normalise(self, clock: int, js: list, rs: list) -> tuple:
         """Start every job that can start now; complete zero-time jobs; collapse all-done."""
-        table = self.job_table
-        changed = True
-        while changed:
-            changed = False
-            for j, st in enumerate(js):
-                if st < 2:
-                    continue
-                entry = table[st]
-                if entry[0] != "F":
-                    continue
-                _, p, slots, ready = entry
-                if ready or -1 in slots or clock < self.release[j]:
-                    continue
-                if any(js[i] != DONE for i in self.preds[j]):
-                    continue
-                if self.gated(j, p, slots):
-                    continue  # started by choice (a START action), when it fits
-                self.begin(j, p, slots, js, rs)
-                changed = True
-        if all(s == DONE for s in js):
+        releases: list[tuple[int, int]] = []
+        self._start_jobs(clock, js, range(len(js)), releases)
+        for r, held in releases:
+            rs[r] = self._idle(rs[r], held)
+        if js.count(DONE) == len(js):
             return DONE_STATE
         return (clock, *js, *rs)
 
+    def _normalise_after(self, clock: int, j: int, js: list, rs: list) -> tuple:
+        """:meth:`normalise` after a zero-time change to job ``j`` alone (a commitment) in a normalised state:
+        nothing else's start conditions changed, so only ``j`` may start, and then nothing else may unless
+        it completes at once (then the whole pass runs, as it would have)."""
+        info = self._status(j, js[j])
+        if not info.auto or clock < self.release[j]:
+            return (clock, *js, *rs)
+        for i in self.preds[j]:
+            if js[i] != DONE:
+                return (clock, *js, *rs)
+        begun = self._started(j, info)
+        if begun == _ZERO:
+            return self.normalise(clock, js, rs)
+        js[j] = begun
+        return (clock, *js, *rs)
+
     def choices(self, state: tuple) -> list[Choice]:
-        """``[(label, cost, [(probability, successor), ...]), ...]`` of ``state``."""
+        """``[(label, cost, [(probability, successor), ...]), ...]`` of ``state`` (a normalised state: every
+        enumerated one is)."""
         if state == DONE_STATE:
             return [((FINISHED,), 0.0, [(1.0, DONE_STATE)])]
         n = len(self.jobs)
-        clock, js, rs = state[0], list(state[1:n + 1]), list(state[n + 1:])
-        out = []
-        if self.options.commit == "early":
-            out += self._early_commits(clock, js, rs)
-        else:
-            out += self._ready_commits(clock, js, rs)
-        if self.capacity and not self.reserve_at_commit:
+        clock, js, rs = state[0], state[1:n + 1], state[n + 1:]  # (read only: copied to change)
+        out = self._commits(clock, js, rs)
+        if self._start_by_choice:
             out += self._starts(clock, js, rs)
         adv = self._advance(clock, js, rs)
         if adv is not None:
             out.append(adv)
         return out
 
-    def _holds_pending(self, j: int, op: str, js: list, rs: list) -> int:
+    def _holds_pending(self, j: int, op: str, js: Sequence[int], rs: Sequence[int]) -> int:
         """Robots that will (or do) wait to carry on into job `j` and do `op` there (continuity)."""
         count = 0
         for ci in self.cont_in.get(j, ()):
@@ -526,7 +756,7 @@ class Problem:
                     count += 1
         return count
 
-    def _robot_free_commits(self, clock: int, js: list, rs: list) -> list[Choice]:
+    def _robot_free_commits(self, clock: int, js: Sequence[int], rs: Sequence[int]) -> list[Choice]:
         """A waiting job's plan without operations is committed with no robots (it then starts as a job
         whose robots have all arrived does)."""
         out: list[Choice] = []
@@ -537,235 +767,361 @@ class Problem:
             for p, ops in enumerate(self.plan_ops[j]):
                 if ops or not self.fits_alone(j, p, ()) or (held is not None and not self.fits(j, p, (), held)):
                     continue
-                js2 = js.copy()
+                js2 = list(js)
                 js2[j] = self.job_id(("F", p, (), 0))
-                out.append(((COMMIT, j, p, ()), 0.0, [(1.0, self.normalise(clock, js2, rs.copy()))]))
+                out.append(((COMMIT, j, p, ()), 0.0, [(1.0, self._normalise_after(clock, j, js2, list(rs)))]))
         return out
 
-    def _early_commits(self, clock: int, js: list, rs: list) -> list[Choice]:
+    def _open_slots(self, j: int, st: int) -> list[_OpenSlot]:
+        """The operations of job ``j`` (status ``st``: waiting, or committed in part) that one more robot may
+        be committed to, with each eligible robot's commitment (``commit="early"``)."""
+        if st == WAIT:
+            plans: Sequence[int] = range(len(self.plans[j]))
+            current = None
+        else:
+            current = self.job_table[st]
+            if current[0] != "F":
+                return []
+            plans = (current[1],)
+        out = []
+        for p in plans:
+            ops = self.plan_ops[j][p]
+            slots = current[2] if current is not None else (-1,) * len(ops)
+            ready = current[3] if current is not None else 0
+            elig = self.eligible[j][p]
+            if current is None and not all(elig):
+                continue
+            for k, op in enumerate(ops):
+                if slots[k] != -1:
+                    continue
+                last = sum(1 for x in slots if x == -1) == 1  # this commitment completes the assignment
+                free_same = sum(1 for kk, o in enumerate(ops) if o == op and slots[kk] == -1)
+                by_robot = {ri: _Commitment(slots[:k] + (ri,) + slots[k + 1:], (COMMIT, j, p, ((k, ri),)))
+                            for ri in elig[k]}
+                out.append(_OpenSlot(p, op, ready, last, free_same, j in self.cont_in, by_robot))
+        return out
+
+    def _early_commits(self, clock: int, js: Sequence[int], rs: Sequence[int]) -> list[Choice]:
         out: list[Choice] = self._robot_free_commits(clock, js, rs) if self.robot_free else []
-        table, rtable = self.job_table, self.robot_table
-        idle = [(ri, rtable[s]) for ri, s in enumerate(rs) if rtable[s][0] == "I"]
+        rtable = self.robot_table
+        idle = list(compress(enumerate(rs), map(self._robot_idle.__getitem__, rs)))  # (robot, status) of the idle
         if not idle:
             return out
+        reserve = self.reserve_at_commit and bool(self.capacity)
         taken: dict[int, float] | None = None  # what the jobs hold (reserve="commit"), once asked for
+        open_slots = self._early_slots
         for j, st in enumerate(js):
             if st == DONE:
                 continue
-            plans: Sequence[int]
-            if st == WAIT:
-                plans = range(len(self.plans[j]))
-                current = None
-            else:
-                entry = table[st]
-                if entry[0] != "F":
-                    continue
-                plans = (entry[1],)
-                current = entry
-            for p in plans:
-                ops = self.plan_ops[j][p]
-                slots = current[2] if current is not None else (-1,) * len(ops)
-                ready = current[3] if current is not None else 0
-                elig = self.eligible[j][p]
-                if current is None and not all(elig):
-                    continue
-                for k, op in enumerate(ops):
-                    if slots[k] != -1:
+            slots_here = open_slots[j].get(st)
+            if slots_here is None:
+                slots_here = open_slots[j][st] = self._open_slots(j, st)
+            for slot in slots_here:
+                op, free_same = slot.op, slot.free_same
+                pending = self._holds_pending(j, op, js, rs) if slot.continued else 0
+                for ri, rst in idle:
+                    commitment = slot.by_robot.get(ri)
+                    if commitment is None:
                         continue
-                    last = sum(1 for x in slots if x == -1) == 1  # this commitment completes the assignment
-                    free_same = sum(1 for kk, o in enumerate(ops) if o == op and slots[kk] == -1)
-                    pending = self._holds_pending(j, op, js, rs) if j in self.cont_in else 0
-                    allowed = set(elig[k])
-                    for ri, entry in idle:
-                        if ri not in allowed:
+                    held = rtable[rst][2]
+                    if held >= 0:
+                        _, b, _, then = self.continuity[held]
+                        if b != j or then != op:
                             continue
-                        held = entry[2]
-                        if held >= 0:
-                            _, b, _, then = self.continuity[held]
-                            if b != j or then != op:
-                                continue
-                            if free_same - 1 < pending - 1:
-                                continue
-                        elif free_same - 1 < pending:
+                        if free_same - 1 < pending - 1:
                             continue
-                        loc = entry[1]
-                        start = self.job_start[j]
-                        travel = int(self.travel[ri, loc, start])
-                        new_slots = slots[:k] + (ri,) + slots[k + 1:]
-                        if last and self.capacity and not self.fits_alone(j, p, new_slots):
+                    elif free_same - 1 < pending:
+                        continue
+                    if slot.last and self.capacity:
+                        if commitment.never is None:  # (asked only of robots that may take it: a robot already
+                            commitment.never = not self.fits_alone(j, slot.plan, commitment.slots)  # there may not)
+                        if commitment.never:
                             continue  # it could never start
-                        if last and self.reserve_at_commit and self.capacity:
-                            if taken is None:
-                                taken = self.occupancy(js)
-                            if not self.fits(j, p, new_slots, taken):
-                                continue  # what it would reserve is taken
-                        js2, rs2 = js.copy(), rs.copy()
-                        js2[j] = self.job_id(("F", p, new_slots, max(ready, travel)))
+                    if slot.last and reserve:
+                        if taken is None:
+                            taken = self.occupancy(js)
+                        if not self.fits(j, slot.plan, commitment.slots, taken):
+                            continue  # what it would reserve is taken
+                    ids = commitment.ids.get(rst)
+                    if ids is None:
+                        loc = rtable[rst][1]
+                        travel = self._travel_to[j][ri][loc]
+                        job = self.job_id(("F", slot.plan, commitment.slots, max(slot.ready, travel)))
                         after = self.job_end[j] if self.job_end[j] >= 0 else loc
-                        rs2[ri] = self.robot_id(("B", after, j))
-                        succ = self.normalise(clock, js2, rs2)
-                        out.append(((COMMIT, j, p, ((k, ri),)), 0.0, [(1.0, succ)]))
+                        ids = commitment.ids[rst] = (job, self.robot_id(("B", after, j)), self._status(j, job).auto)
+                    js2, rs2 = list(js), list(rs)
+                    js2[j], rs2[ri] = ids[0], ids[1]
+                    succ = self._normalise_after(clock, j, js2, rs2) if ids[2] else (clock, *js2, *rs2)
+                    out.append((commitment.label, 0.0, [(1.0, succ)]))
         return out
 
-    def _ready_commits(self, clock: int, js: list, rs: list) -> list[Choice]:
+    def _ready_commits(self, clock: int, js: Sequence[int], rs: Sequence[int]) -> list[Choice]:
         out: list[Choice] = self._robot_free_commits(clock, js, rs) if self.robot_free else []
+        ready = []  # the waiting jobs whose predecessors are done
+        preds = self.preds
+        for j in compress(self._job_range, map(_WAITING, js)):
+            for i in preds[j]:
+                if js[i] != DONE:
+                    break
+            else:
+                ready.append(j)
+        if not ready:
+            return out
         rtable = self.robot_table
         idle = {ri: rtable[s] for ri, s in enumerate(rs) if rtable[s][0] == "I"}
         if not idle:
             return out
+        mask = sum(1 << ri for ri in idle)
         held = self.occupancy(js) if self.reserve_at_commit and self.capacity else None
-        for j, st in enumerate(js):
-            if st != WAIT or any(js[i] != DONE for i in self.preds[j]):
-                continue
-            held_here = {ri: self.continuity[e[2]][3] for ri, e in idle.items() if e[2] >= 0
-                         and self.continuity[e[2]][1] == j}
+        continuity = self.continuity
+        for j in ready:
+            held_here = {ri: continuity[e[2]][3] for ri, e in idle.items() if e[2] >= 0
+                         and continuity[e[2]][1] == j} if continuity else {}
             # the core's one enumeration of the job's options, kept to those idle robots can take now
-            for p, combo in self.job_options[j]:
-                ops = self.plan_ops[j][p]
-                if not ops:
-                    continue  # (robot-free: above)
-                if self.capacity and not self.fits_alone(j, p, combo):
-                    continue  # it could never start
-                if held is not None and not self.fits(j, p, combo, held):
+            options = self._ready_by_idle[j].get(mask)
+            if options is None:
+                options = self._ready_by_idle[j][mask] = [
+                    o for o in self._ready_options[j] if all(mask >> ri & 1 for ri in o.robots)]
+            for option in options:
+                combo = option.robots
+                if held is not None and not self.fits(j, option.plan, combo, held):
                     continue  # what it would reserve is taken
-                if any(ri not in idle or (idle[ri][2] >= 0 and held_here.get(ri) != op)
-                       for ri, op in zip(combo, ops, strict=True)) or not set(held_here) <= set(combo):
+                if continuity and (any(idle[ri][2] >= 0 and held_here.get(ri) != op
+                                       for ri, op in zip(combo, option.ops, strict=True))
+                                   or not set(held_here) <= set(combo)):
                     continue
-                js2, rs2 = js.copy(), rs.copy()
-                ready = 0
-                for ri in combo:
-                    loc = idle[ri][1]
-                    ready = max(ready, int(self.travel[ri, loc, self.job_start[j]]))
-                    after = self.job_end[j] if self.job_end[j] >= 0 else loc
-                    rs2[ri] = self.robot_id(("B", after, j))
-                js2[j] = self.job_id(("F", p, tuple(combo), ready))
-                succ = self.normalise(clock, js2, rs2)
-                out.append(((COMMIT, j, p, tuple(enumerate(combo))), 0.0, [(1.0, succ)]))
+                key = rs[combo[0]] if len(combo) == 1 else tuple(rs[ri] for ri in combo)
+                ids = option.committed.get(key)
+                if ids is None:
+                    ids = option.committed[key] = self._commit_option(j, option, rs)
+                js2, rs2 = list(js), list(rs)
+                js2[j] = ids[0]
+                for ri, busy in ids[1]:
+                    rs2[ri] = busy
+                succ = self._normalise_after(clock, j, js2, rs2) if ids[2] else (clock, *js2, *rs2)
+                out.append((option.label, 0.0, [(1.0, succ)]))
         return out
 
-    def _starts(self, clock: int, js: list, rs: list) -> list[Choice]:
+    def _commit_option(self, j: int, option: _ReadyOption,
+                       rs: Sequence[int]) -> tuple[int, tuple[tuple[int, int], ...], bool]:
+        """The job's committed status, its robots' busy statuses (``(robot, status)``) after committing
+        ``option`` from ``rs``, and whether the job may then start."""
+        busy, ready = [], 0
+        for ri in option.robots:
+            loc = self.robot_table[rs[ri]][1]
+            after = self.job_end[j] if self.job_end[j] >= 0 else loc
+            busy.append((ri, self.robot_id(("B", after, j))))
+            ready = max(ready, self._travel_to[j][ri][loc])
+        job = self.job_id(("F", option.plan, option.robots, ready))
+        return job, tuple(busy), self._status(j, job).auto
+
+    def _starts(self, clock: int, js: Sequence[int], rs: Sequence[int]) -> list[Choice]:
         """Start a job that holds a renewable resource: fully committed, its robots arrived, its predecessors
         done, released, and what it holds fits beside what the running jobs hold."""
         out: list[Choice] = []
         held: dict[int, float] | None = None
-        table = self.job_table
         for j, st in enumerate(js):
             if st < 2:
                 continue
-            entry = table[st]
-            if entry[0] != "F" or self._start_in(clock, j, entry, js) != 0:
-                continue
-            _, p, slots, _ = entry
-            if not self.gated(j, p, slots):
+            info = self._status(j, st)
+            if info.running or not info.gated or self._start_in(clock, j, info, js) != 0:
                 continue
             if held is None:
                 held = self.occupancy(js)
-            if not self.fits(j, p, slots, held):
+            if not self.fits(j, info.plan, info.slots, held):
                 continue
-            js2, rs2 = js.copy(), rs.copy()
-            self.begin(j, p, slots, js2, rs2)
-            out.append(((START, j), 0.0, [(1.0, self.normalise(clock, js2, rs2))]))
+            js2, rs2 = list(js), list(rs)
+            self._begin(j, info, js2, rs2)
+            # started, nothing else may start with it; completed at once, the others may follow
+            succ = self.normalise(clock, js2, rs2) if js2[j] == DONE else (clock, *js2, *rs2)
+            out.append((self._start_labels[j], 0.0, [(1.0, succ)]))
         return out
 
-    def _start_in(self, clock: int, j: int, entry: tuple, js: list) -> int | None:
+    def _start_in(self, clock: int, j: int, info: _JobStatus, js: Sequence[int]) -> int | None:
         """Ticks until a fully committed job starts, if its predecessors are done."""
-        _, p, slots, ready = entry
-        if -1 in slots or any(js[i] != DONE for i in self.preds[j]):
+        if not info.full or any(js[i] != DONE for i in self.preds[j]):
             return None
-        return max(ready, self.release[j] - clock, 0)
+        return max(info.ready, self.release[j] - clock, 0)
 
-    def next_event(self, clock: int, js: list, rs: list) -> int:
-        best = -1
+    def _first_event(self, j: int, info: _JobStatus) -> int:
+        """Ticks from a job's start to its first event (0: it completes at once)."""
+        if info.first is None:
+            kern = self.kernel(j, info.plan, info.slots)
+            info.first = 0 if kern.zero else kern.next_event(kern.start())
+        return info.first
 
-        def better(k: int) -> None:
-            nonlocal best
-            if k > 0 and (best < 0 or k < best):
-                best = k
+    def _run_outcomes(self, j: int, info: _JobStatus, k: int) -> int | _Outcomes:
+        """A running job ``k`` ticks later: its status (certain), or ``[(probability, job, status or done), ...]``."""
+        p, robots = info.plan, info.slots
+        outs = self.kernel(j, p, robots).advance(info.progress, k)
+        return _certain([(q, j, self._done(j, p, robots) if x == JOB_DONE else self.job_id(("R", p, robots, x)))
+                         for q, x in outs])
 
-        table = self.job_table
-        for j, st in enumerate(js):
-            if st < 2:
-                continue
-            entry = table[st]
-            if entry[0] == "R":
-                k = self._run_next.get((j, st))  # (statuses are interned across jobs: key by job too)
-                if k is None:
-                    k = self._run_next[(j, st)] = self.kernel(j, entry[1], entry[2]).next_event(entry[3])
-                better(k)
+    def _start_outcomes(self, j: int, info: _JobStatus, k: int) -> int | _Outcomes:
+        """A fully committed job that starts and runs ``k`` ticks (as :meth:`_run_outcomes`)."""
+        p, slots = info.plan, info.slots
+        kern = self.kernel(j, p, slots)
+        if kern.zero:
+            return _certain([(1.0, j, self._done(j, p, slots))])
+        prog = kern.start()
+        outs = kern.advance(prog, k) if k > 0 else [(1.0, prog)]
+        return _certain([(q, j, self._done(j, p, slots) if x == JOB_DONE else self.job_id(("R", p, slots, x)))
+                         for q, x in outs])
+
+    def _advance_label(self, k: int) -> tuple[tuple, float]:
+        """An advance by ``k`` ticks: its label and cost (one pair per ``k``, shared by the choices)."""
+        head = self._advances.get(k)
+        if head is None:
+            head = self._advances[k] = ((ADVANCE, k), float(k) * self.tick)
+        return head
+
+    def _advance(self, clock: int, js: Sequence[int], rs: Sequence[int]) -> Choice | None:
+        """Time passes to the next tick where something can happen (None: nothing can)."""
+        n = len(js)
+        # the ticks to the next event, and the jobs with a status of their own (running or committed) with the
+        # ticks until each committed one starts (None: not fully committed, or its predecessors pending)
+        k = -1
+        jobs: list[tuple[int, _JobStatus, int | None]] = []
+        statuses, preds, release = self._statuses, self.preds, self.release
+        for j in compress(self._job_range, map(_OWN, js)):
+            info = statuses[j].get(js[j]) or self._status(j, js[j])
+            if info.running:
+                e = info.next
+                jobs.append((j, info, None))
             else:
-                s = self._start_in(clock, j, entry, js)
-                if s is not None:
-                    if self.gated(j, entry[1], entry[2]):
-                        better(s)  # it may start then, by choice (0: it may now, and waits)
-                        continue
-                    kern = self.kernel(j, entry[1], entry[2])
-                    better(s if kern.zero else s + kern.next_event(kern.start()))
-        for r in rs:
-            entry = self.robot_table[r]
-            if entry[0] == "C":
-                better(entry[1])
-        return best
-
-    def _advance(self, clock: int, js: list, rs: list):
-        k = self.next_event(clock, js, rs)
+                s = None
+                if info.full:
+                    for i in preds[j]:
+                        if js[i] != DONE:
+                            break
+                    else:
+                        s = max(info.ready, release[j] - clock, 0)
+                jobs.append((j, info, s))
+                if s is None:
+                    continue
+                # a resource holder may start then, by choice (0: it may now, and waits)
+                e = s if info.gated else s + (info.first if info.first is not None else self._first_event(j, info))
+            if e > 0 and (k < 0 or e < k):
+                k = e
+        if self._countdowns:
+            for r in rs:
+                entry = self.robot_table[r]
+                if entry[0] == "C" and entry[1] > 0 and (k < 0 or entry[1] < k):
+                    k = entry[1]
         if k < 0:
             return None
-        if self.options.advance == "tick":
+        if self._one_tick:
             k = 1
-        table = self.job_table
         clock2 = min(clock + k, self.clock_cap)
-        per_job: list[list[tuple[float, _Outcome]]] = []
-        for j, st in enumerate(js):
-            if st < 2:
-                per_job.append([(1.0, st)])
+        # the jobs whose status after k ticks is certain go into `base`; the others' outcomes into `uncertain`,
+        # and they combine (independent jobs: the product of their distributions), in job order
+        base = list(js)
+        uncertain: list[_Outcomes] = []
+        merge = False  # whether two combinations may lead to the same successor
+        starting: list[int] = []  # the jobs still committed that start by themselves: only they can start after
+        for j, info, s in jobs:
+            if info.running:
+                outs = info.outcomes.get(k)
+                if outs is None:
+                    outs = info.outcomes[k] = self._run_outcomes(j, info, k)
+            elif s is not None and s <= k and not info.gated:
+                outs = info.outcomes.get(k - s)
+                if outs is None:
+                    outs = info.outcomes[k - s] = self._start_outcomes(j, info, k - s)
+            else:
+                if info.ready:  # its robots nearer
+                    later = info.later.get(k)
+                    if later is None:
+                        nearer = self.job_id(("F", info.plan, info.slots, max(0, info.ready - k)))
+                        later = info.later[k] = (nearer, self._status(j, nearer).auto)
+                    base[j] = later[0]
+                    if later[1]:
+                        starting.append(j)
+                elif info.auto:
+                    starting.append(j)
                 continue
-            entry = table[st]
-            if entry[0] == "R":
-                hit = self._run_advance.get((j, st, k))
-                if hit is None:
-                    _, p, robots, prog = entry
-                    outs = self.kernel(j, p, robots).advance(prog, k)
-                    hit = [(q, ("done", robots, p) if x == JOB_DONE else self.job_id(("R", p, robots, x)))
-                           for q, x in outs]
-                    self._run_advance[(j, st, k)] = hit
-                per_job.append(hit)
-                continue
-            _, p, slots, ready = entry
-            s = self._start_in(clock, j, entry, js)
-            if s is not None and s <= k and not self.gated(j, p, slots):
-                kern = self.kernel(j, p, slots)
-                if kern.zero:
-                    per_job.append([(1.0, ("done", slots, p))])
+            if isinstance(outs, _Outcomes):
+                uncertain.append(outs)
+                merge = merge or not outs.distinct
+            else:
+                base[j] = outs
+        if self._countdowns:  # unavailable robots count down (and become idle)
+            counted = []
+            for r in rs:
+                entry = self.robot_table[r]
+                if entry[0] == "C":
+                    m = entry[1] - k
+                    counted.append(self.robot_id(("I", entry[2], -1)) if m <= 0 else self.robot_id(("C", m, entry[2])))
+                else:
+                    counted.append(r)
+            rs = counted
+        successors: list[tuple[float, tuple]] = []
+        free_as = self._free_as
+        if len(uncertain) == 1 and not starting and not merge:  # the commonest: one job's outcomes, distinct
+            for q, j, x in uncertain[0]:
+                if q <= 0:  # (its probability: 1.0 * q)
                     continue
-                prog = kern.start()
-                outs = kern.advance(prog, k - s) if k > s else [(1.0, prog)]
-                per_job.append([(q, ("done", slots, p) if x == JOB_DONE else self.job_id(("R", p, slots, x)))
-                                for q, x in outs])
-            else:
-                per_job.append([(1.0, self.job_id(("F", p, slots, max(0, ready - k))))])
-        rs2 = []
-        for r in rs:
-            entry = self.robot_table[r]
-            if entry[0] == "C":
-                m = entry[1] - k
-                rs2.append(self.robot_id(("I", entry[2], -1)) if m <= 0 else self.robot_id(("C", m, entry[2])))
-            else:
-                rs2.append(r)
-        successors: dict[tuple, float] = {}
-        for combo in itertools.product(*per_job):
+                js2 = base.copy()
+                if isinstance(x, int):
+                    js2[j] = x
+                    successors.append((q, (clock2, *js2, *rs)))
+                else:
+                    rs2 = list(rs)
+                    free = x[2]
+                    if free is None:
+                        self._release(j, x, js2, rs2)
+                    else:  # (inline: the commonest release)
+                        js2[j] = DONE
+                        for r in free:
+                            idle = free_as[rs2[r]]
+                            rs2[r] = idle if idle >= 0 else self._idle(rs2[r], -1)
+                    successors.append((q, DONE_STATE if js2.count(DONE) == n else (clock2, *js2, *rs2)))
+            return (*self._advance_label(k), successors)
+        merged: dict[tuple, float] = {}
+        joint = itertools.product(*uncertain) if len(uncertain) > 1 else ((o,) for o in uncertain[0]) if uncertain \
+            else ((),)
+        for combo in joint:
             prob = 1.0
-            for q, _ in combo:
-                prob *= q
+            js2 = base.copy()
+            ended = False
+            for q, j, x in combo:
+                prob *= q  # (the certain jobs' factors are 1.0: leaving them out changes no bit)
+                if isinstance(x, int):
+                    js2[j] = x
+                else:
+                    js2[j] = WAIT  # (until every finished job is: a continuity's target may be one of them)
+                    ended = True
             if prob <= 0:
                 continue
-            js2 = [x if isinstance(x, int) else WAIT for _, x in combo]
-            rs3 = rs2.copy()
-            finished = [(j, x) for j, (_, x) in enumerate(combo) if not isinstance(x, int)]
-            for j, (_, robots, p) in finished:
-                self.complete(j, p, robots, js2, rs3)
-            succ = self.normalise(clock2, js2, rs3)
-            successors[succ] = successors.get(succ, 0.0) + prob
-        return ((ADVANCE, k), float(k) * self.tick, [(q, s) for s, q in successors.items()])
+            if not ended and not starting:  # nothing done, nothing freed, nothing starts
+                succ = (clock2, *js2, *rs)
+            else:
+                rs2 = list(rs)
+                if ended:
+                    for _, j, x in combo:
+                        if isinstance(x, int):
+                            continue
+                        free = x[2]
+                        if free is None:
+                            self._release(j, x, js2, rs2)
+                        else:  # (inline: the commonest release)
+                            js2[j] = DONE
+                            for r in free:
+                                idle = free_as[rs2[r]]
+                                rs2[r] = idle if idle >= 0 else self._idle(rs2[r], -1)
+                if starting:
+                    releases: list[tuple[int, int]] = []
+                    self._start_jobs(clock2, js2, starting, releases)
+                    for r, held in releases:
+                        rs2[r] = self._idle(rs2[r], held)
+                succ = DONE_STATE if js2.count(DONE) == n else (clock2, *js2, *rs2)
+            if merge:
+                merged[succ] = merged.get(succ, 0.0) + prob
+            else:
+                successors.append((prob, succ))  # (as merged: 0.0 + prob is prob)
+        if merge:
+            successors = [(q, s) for s, q in merged.items()]
+        return (*self._advance_label(k), successors)
 
     # -------------------------------------------------------------- decoding
     def describe_job(self, j: int, status: int) -> dict:
@@ -1102,11 +1458,12 @@ class _Enumerator:
         init = problem.initial()
         self.states: list[tuple] = [init]
         self.index: dict[tuple, int] = {init: 0}
-        self.group = [0]
-        self.indptr = [0]
-        self.cols: list[int] = []
-        self.probs: list[float] = []
-        self.costs: list[float] = []
+        # the matrix's CSR arrays as they grow (typed: 8 bytes an entry, and numpy takes them without a copy)
+        self.group = array("q", [0])
+        self.indptr = array("q", [0])
+        self.cols = array("q")
+        self.probs = array("d")
+        self.costs = array("d")
         self.labels: list[tuple] = []
         self.expanded = 0
 
@@ -1114,30 +1471,39 @@ class _Enumerator:
         """Expand states until done (True), the deadline passes (False); past the cap raises
         :class:`_Overflow`. ``bar``: a live progress bar; ``lines``: without one, a line on stderr
         every :data:`QUIET_REPORT_EVERY` seconds once the build has taken :data:`QUIET_SECONDS`."""
-        problem, states, index = self.problem, self.states, self.index
-        cols, probs, indptr = self.cols, self.probs, self.indptr
+        with _gc_paused():
+            return self._run(deadline, bar, task, lines)
+
+    def _run(self, deadline: float | None, bar, task, lines: bool) -> bool:
+        choices, states, index, cap = self.problem.choices, self.states, self.index, self.cap
+        add_col, add_prob, add_row = self.cols.append, self.probs.append, self.indptr.append
+        add_cost, add_label, add_group = self.costs.append, self.labels.append, self.group.append
+        lookup, clock = index.setdefault, time.perf_counter
+        found, rows = len(states), len(self.costs)
+        cols = self.cols
         i = self.expanded
-        started = time.perf_counter()
+        started = clock()
         next_report = started
-        while i < len(states):
-            for label, cost, succ in problem.choices(states[i]):
+        while i < found:
+            for label, cost, succ in choices(states[i]):
                 for q, t in succ:
-                    ti = index.get(t)
-                    if ti is None:
-                        ti = len(states)
-                        if ti >= self.cap:
+                    ti = lookup(t, found)
+                    if ti == found:  # a new state
+                        if found >= cap:
+                            del index[t]
                             self.expanded = i
-                            raise _Overflow(ti)
-                        index[t] = ti
+                            raise _Overflow(found)
                         states.append(t)
-                    cols.append(ti)
-                    probs.append(q)
-                indptr.append(len(cols))
-                self.costs.append(cost)
-                self.labels.append(label)
-            self.group.append(len(self.costs))
+                        found += 1
+                    add_col(ti)
+                    add_prob(q)
+                add_row(len(cols))
+                add_cost(cost)
+                add_label(label)
+                rows += 1
+            add_group(rows)
             i += 1
-            now = time.perf_counter()  # every state: one can take long, and the guard's probe must stop on time
+            now = clock()  # every state: one can take long, and the guard's probe must stop on time
             if deadline is not None and now > deadline:
                 self.expanded = i
                 return False
@@ -1151,6 +1517,20 @@ class _Enumerator:
                     next_report = now + QUIET_REPORT_EVERY
         self.expanded = i
         return True
+
+
+@contextmanager
+def _gc_paused() -> Iterator[None]:
+    """Without the cyclic garbage collector: the enumeration makes millions of short-lived tuples and lists
+    (freed by reference counting: it makes no cycles), and each collection would walk the states and caches
+    kept so far (a third of the time)."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
 
 
 class _Overflow(Exception):
@@ -1215,31 +1595,32 @@ def build(model: ir.Model, options: MdpOptions | None = None, *, force: bool = F
 def _prune(mdp: Mdp) -> Mdp:
     """Drop dead ends: states (other than done) from which no policy finishes, the choices that
     can reach them, and whatever is then unreachable (e.g. a continuity that cannot be carried)."""
-    import scipy.sparse as sp
-    from scipy.sparse.csgraph import breadth_first_order
-
     n, groups = mdp.n_states, mdp.row_groups
     counts = np.diff(groups)
-    owner = np.repeat(np.arange(n), counts)
     dead_state = counts == 0
     if mdp.done >= 0:
         dead_state[mdp.done] = False
+    if not dead_state.any():  # no choice goes, and every state was found by one from the initial state
+        return mdp
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import breadth_first_order
+
+    owner = np.repeat(np.arange(n), counts)
     dead_choice = np.zeros(mdp.n_choices, dtype=bool)
-    if dead_state.any():
-        alive = counts.copy()
-        csc = mdp.matrix.tocsc()
-        queue = list(np.flatnonzero(dead_state))
-        while queue:
-            t = queue.pop()
-            for c in csc.indices[csc.indptr[t]:csc.indptr[t + 1]]:
-                if dead_choice[c]:
-                    continue
-                dead_choice[c] = True
-                s = owner[c]
-                alive[s] -= 1
-                if alive[s] == 0 and not dead_state[s]:
-                    dead_state[s] = True
-                    queue.append(s)
+    alive = counts.copy()
+    csc = mdp.matrix.tocsc()
+    queue = list(np.flatnonzero(dead_state))
+    while queue:
+        t = queue.pop()
+        for c in csc.indices[csc.indptr[t]:csc.indptr[t + 1]]:
+            if dead_choice[c]:
+                continue
+            dead_choice[c] = True
+            s = owner[c]
+            alive[s] -= 1
+            if alive[s] == 0 and not dead_state[s]:
+                dead_state[s] = True
+                queue.append(s)
     if dead_state[mdp.init]:
         raise MdpError("no policy finishes every job from this state (e.g. a continuity no robot can carry "
                        "together with the other constraints)")

@@ -61,25 +61,30 @@ class Component:
             if x >= 0 and p[x] > 0:
                 following = x
         self.nxt = nxt
+        # the same numbers as Python floats and ints (exactly the float64s): they are read one at a time, and a
+        # numpy scalar costs several times a list item
+        self._pmf, self._tail_list, self._nxt = p.tolist(), tail.tolist(), nxt.tolist()
+        self._zero = self.carry == 0 and bool(p[0] >= 1.0)
 
     @property
     def zero(self) -> bool:
         """Finishes the moment it starts."""
-        return self.carry == 0 and self.pmf[0] >= 1.0
+        return self._zero
 
     def start(self) -> int:
-        return FIN if self.zero else -self.carry
+        return FIN if self._zero else -self.carry
 
     def next_event(self, e: int) -> int:
         if e == FIN:
             return -1
-        return int(self.nxt[e + self.carry])
+        return self._nxt[e + self.carry]
 
     def survive(self, e: int) -> float:
         """``P(A > e)``."""
         if e < 0:
             return 1.0
-        return float(self._tail[e + 1]) if e + 1 < len(self._tail) else 0.0
+        tail = self._tail_list
+        return tail[e + 1] if e + 1 < len(tail) else 0.0
 
     def advance(self, e: int, k: int) -> list[tuple[float, int]]:
         if e == FIN:
@@ -88,7 +93,7 @@ class Component:
             return [(1.0, e + k)]
         e2 = e + k
         before = self.survive(e)
-        done = float(self.pmf[e2]) / before
+        done = self._pmf[e2] / before
         after = self.survive(e2) / before
         out = []
         if self.restart > 0:
@@ -107,16 +112,21 @@ class Kernel:
 
     components: list[Component]
 
+    def __post_init__(self) -> None:
+        # asked at every start of the job (and by the simulator): computed once
+        self._zero = all(c.zero for c in self.components)
+        self._start = tuple(c.start() for c in self.components)
+
     @property
     def zero(self) -> bool:
-        return all(c.zero for c in self.components)
+        return self._zero
 
     @property
     def cyclic(self) -> bool:
         return any(c.restart > 0 for c in self.components)
 
     def start(self) -> tuple[int, ...]:
-        return tuple(c.start() for c in self.components)
+        return self._start
 
     def next_event(self, progress: tuple[int, ...]) -> int:
         """Ticks to the next tick where this job may complete or restart (-1: never)."""
