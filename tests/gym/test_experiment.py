@@ -87,12 +87,15 @@ def test_window_cpsat_finishes_and_is_valid():
 
 
 COMMITTED = sorted((RL / "results" / "runs").glob("*.json"))
+#: the finished deciding runs (train.py deciding), one per configuration
+DECIDING = [p for p in sorted((RL / "results" / "deciding").glob("*.json")) if not p.name.endswith(".ckpt.json")]
 
 
 @pytest.mark.parametrize("path", [p for p in COMMITTED if "rule" in p.name][:1] +
                          [p for p in COMMITTED if p.name.startswith("maskppo-dist-event")][:1] +
                          [p for p in COMMITTED if p.name.startswith("ppo-dist-step-expanded")][:1] +
-                         [p for p in COMMITTED if p.name.startswith("maskppo-dist-event-makespan-bc-s")][:1],
+                         [p for p in COMMITTED if p.name.startswith("maskppo-dist-event-makespan-bc-s")][:1] +
+                         list({p.name.rsplit("-s", 1)[0]: p for p in DECIDING}.values()),
                          ids=lambda p: p.stem)
 @pytest.mark.extra
 def test_evaluate_reproduces_a_committed_row(path, capsys):
