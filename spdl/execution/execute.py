@@ -53,7 +53,19 @@ from spdl import ir, registry
 from spdl.diagnostics import Diagnostic, SpdlError
 from spdl.execution import MAX_EPISODES, executor
 from spdl.execution import lateness as late
-from spdl.execution.plan import Justified, PlanBroken, PlanFollower, charges_left, left_justify, plan, restrict
+from spdl.execution.plan import (
+    EVENT,
+    OFF_PLAN,
+    STUCK,
+    Justified,
+    PlanBroken,
+    PlanFollower,
+    charges_left,
+    follow_step,
+    left_justify,
+    plan,
+    restrict,
+)
 from spdl.execution.stats import share_interval, summarize
 from spdl.scheduling.follow import planned_charges
 from spdl.scheduling.rules import ECTRule, play
@@ -352,31 +364,19 @@ class PlanRunner:
                 deviations, episode.stuck = follow_to_end(sim, follower, self.ect)
                 episode.deviations += deviations
                 break
-            choice = follower.choose()
-            if choice is not None:
-                sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
+            kind, value = follow_step(sim, follower, self.ect)
+            if kind == STUCK:
+                episode.stuck = value  # type: ignore[assignment]
+                break
+            if kind != EVENT:
+                episode.deviations += kind == OFF_PLAN
                 continue
-            nxt = sim.next_event()
-            if nxt is None:
-                if sim.rescue_charge():  # the plan's robots ran dry: a charge off the plan
-                    episode.deviations += 1
-                    continue
-                fallback = _fallback(sim, self.ect)
-                if fallback is None:
-                    episode.stuck = sim.deadlock_reason()
-                    break
-                episode.deviations += 1
-                sim.assign(fallback[0], sim.jobs[fallback[0]].options[fallback[1]])
-                continue
-            target = nxt
-            if self.replan:
-                for j in self._running(sim):
-                    check = planned.get(j, sim.now) + self._threshold(j) + 1
-                    if sim.now < check < target:
-                        target = check
+            target: int = value  # type: ignore[assignment]
+            for j in self._running(sim):  # stop at the first overdue check before the event
+                check = planned.get(j, sim.now) + self._threshold(j) + 1
+                if sim.now < check < target:
+                    target = check
             advance = sim.advance_to(target)
-            if not self.replan:
-                continue
             reasons = []
             for c in advance.completed:
                 expected = planned.get(c.job)
@@ -534,33 +534,18 @@ class Futures:
         return mean < -1e-9 and mean + ONE_SIDED_95 * float(diff.std(ddof=1)) / math.sqrt(len(diff)) < 0
 
 
-def _fallback(sim: Simulator, ect: ECTRule) -> tuple[int, int] | None:
-    """ECT's choice among what can start now: where a plan cannot be followed."""
-    return ect.choose(sim, lambda j, k: sim.startable(j, sim.jobs[j].options[k]), sim.instance.max_options, False)
-
-
 def follow_to_end(sim: Simulator, follower: PlanFollower, ect: ECTRule) -> tuple[int, str | None]:
     """Follow a plan to the end of the episode: its decisions, a charge off the plan where its robots ran dry
     and ECT's where it cannot be followed. The decisions taken off it, and why the episode got stuck (or
     ``None``)."""
     deviations = 0
     while not sim.finished:
-        choice = follower.choose()
-        if choice is not None:
-            sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
-            continue
-        nxt = sim.next_event()
-        if nxt is None:
-            if sim.rescue_charge():
-                deviations += 1
-                continue
-            fallback = _fallback(sim, ect)
-            if fallback is None:
-                return deviations, sim.deadlock_reason()
-            deviations += 1
-            sim.assign(fallback[0], sim.jobs[fallback[0]].options[fallback[1]])
-            continue
-        sim.advance_to(nxt)
+        kind, value = follow_step(sim, follower, ect)
+        if kind == STUCK:
+            return deviations, value  # type: ignore[return-value]
+        deviations += kind == OFF_PLAN
+        if kind == EVENT:
+            sim.advance_to(value)  # type: ignore[arg-type]
     return deviations, None
 
 

@@ -30,6 +30,7 @@ import numpy as np
 
 from spdl import ir
 from spdl.scheduling.follow import ScheduleOrder, planned_charges
+from spdl.scheduling.rules import ECTRule
 from spdl.scheduling.schedule import Schedule, ScheduledCharge
 from spdl.scheduling.verify import verify
 from spdl.semantics.simulator import Simulator
@@ -85,6 +86,32 @@ class Justified:
     makespan: int
 
 
+#: what one :func:`follow_step` did: the plan's decision, one taken off it, nothing due before the next event
+#: (its tick given), or nothing possible at all (why given)
+PLANNED, OFF_PLAN, EVENT, STUCK = "planned", "off plan", "event", "stuck"
+
+
+def follow_step(sim: Simulator, follower: PlanFollower, ect: ECTRule | None = None) -> tuple[str, int | str | None]:
+    """One move of following a plan: the plan's next decision; when none is due and nothing will happen, a
+    charge off the plan where its robots ran dry, else ``ect``'s choice among what can start (none: stuck);
+    otherwise the next event's tick, for the caller to advance to (or stop before)."""
+    choice = follower.choose()
+    if choice is not None:
+        sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
+        return PLANNED, None
+    nxt = sim.next_event()
+    if nxt is not None:
+        return EVENT, nxt
+    if sim.rescue_charge():
+        return OFF_PLAN, None
+    fallback = None if ect is None else ect.choose(sim, lambda j, k: sim.startable(j, sim.jobs[j].options[k]),
+                                                   sim.instance.max_options, False)
+    if fallback is None:
+        return STUCK, sim.deadlock_reason()
+    sim.assign(fallback[0], sim.jobs[fallback[0]].options[fallback[1]])
+    return OFF_PLAN, None
+
+
 def left_justify(model: ir.Model, schedule: Schedule, statistic: str = "mean", travel: bool = True) -> Justified:
     """``schedule`` followed on a deterministic simulator of ``model`` (the statistic's durations)."""
     sim = Simulator(model, statistic, travel, commit="early")
@@ -92,16 +119,11 @@ def left_justify(model: ir.Model, schedule: Schedule, statistic: str = "mean", t
              charges=planned_charges(sim.instance, schedule))
     follower = PlanFollower(sim, schedule)
     while not sim.finished:
-        choice = follower.choose()
-        if choice is not None:
-            sim.assign(choice[0], sim.jobs[choice[0]].options[choice[1]])
-            continue
-        nxt = sim.next_event()
-        if nxt is None:
-            if sim.rescue_charge():
-                continue
-            raise PlanBroken(f"the plan cannot be followed: {sim.deadlock_reason()}")
-        sim.advance_to(nxt)
+        kind, value = follow_step(sim, follower)
+        if kind == STUCK:
+            raise PlanBroken(f"the plan cannot be followed: {value}")
+        if kind == EVENT:
+            sim.advance_to(value)  # type: ignore[arg-type]
     out = sim.schedule("replay").model_copy(update={"status": "heuristic", "duration": statistic,
                                                       "time": schedule.time})
     start = {sim.jobs[a.job].name: a.start for a in sim.log}
